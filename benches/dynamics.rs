@@ -1,23 +1,36 @@
 //! Speed of the forward-dynamics mode's library: one simulated stance (stance 1 of the bundled
 //! trial, 0.267–1.0235 s = 0.7565 s) of the foot-model paper's model driven by the trial's
-//! shank, at the accuracy of the convergence check (default integrator settings), with the
-//! trial's 0.5 ms samples as communication points. Prints wall time, real-time factor and
-//! internal steps. `cargo bench --bench dynamics`.
+//! shank, in both formulations, at the accuracy of the convergence check. Prints, per
+//! configuration, wall time (median of 21 runs), real-time factor, internal steps and the
+//! convergence figure: the RMS change of the vertical GRF over the stance when the internal
+//! step is halved, in % of its peak (the check asks < 0.5 %). Then the same stance through the
+//! FMU's fmi2 functions in `mode = dynamics` (set the 15 driving inputs, fmi2DoStep, get 12
+//! outputs per communication step). `cargo bench --bench dynamics`.
 use std::collections::HashMap;
 use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{criterion_group, Criterion};
-use footcontact::dynamics::presets::{paper_model, FootType};
-use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, Hermite};
 use footcontact::contact::Vec3;
+use footcontact::dynamics::presets::{paper_model, FootType};
+use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, Formulation, IntegratorSettings, Trajectory};
+use footcontact::fmi2::{self, types::*};
 
 /// The floor height `footcontact dynamics` fits on stance 1, m.
 const FLOOR: f64 = 0.03523;
 const FIRST: usize = 134;
 const LAST: usize = 1647;
 
-fn shank() -> (Vec<f64>, Vec<DriveSample>, Vec<f64>, Vec<f64>) {
+struct Trial {
+    time: Vec<f64>,
+    /// The FMU's 15 driving inputs per sample (knee position and velocity, shank orientation
+    /// and angular velocity, ankle angle and speed).
+    inputs: Vec<[f64; 15]>,
+    trajectory: Trajectory,
+    mtp: (f64, f64),
+}
+
+fn trial() -> Trial {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/walking-overground/shank_right.csv")).expect("bundled trial");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
@@ -25,44 +38,209 @@ fn shank() -> (Vec<f64>, Vec<DriveSample>, Vec<f64>, Vec<f64>) {
     let index: HashMap<&str, usize> = header.iter().enumerate().map(|(i, h)| (*h, i)).collect();
     let c = |row: &Vec<f64>, n: &str| row[index[n]];
     let v = |row: &Vec<f64>, p: &str| Vec3::new(c(row, &format!("{p}x")), c(row, &format!("{p}y")), c(row, &format!("{p}z")));
-    let samples = rows
+    let samples: Vec<DriveSample> = rows
         .iter()
         .map(|r| {
             let q = unit_quaternion(c(r, "tibia_qw"), c(r, "tibia_qx"), c(r, "tibia_qy"), c(r, "tibia_qz")).expect("unit quaternion");
             DriveSample::new(v(r, "knee_p"), v(r, "knee_v"), q, v(r, "tibia_w"), c(r, "ankle_angle"), c(r, "ankle_speed"))
         })
         .collect();
-    let col = |n: &str| rows.iter().map(|r| c(r, n)).collect::<Vec<f64>>();
-    (col("time"), samples, col("mtp_angle"), col("mtp_speed"))
+    let time: Vec<f64> = rows.iter().map(|r| c(r, "time")).collect();
+    let mtp = (c(&rows[FIRST], "mtp_angle"), c(&rows[FIRST], "mtp_speed"));
+    let inputs = rows.iter().map(|r| INPUT_COLUMNS.map(|n| c(r, n))).collect();
+    Trial { trajectory: Trajectory::new(time.clone(), samples).expect("increasing times"), time, inputs, mtp }
 }
 
-fn stance(model: &FootModel, time: &[f64], samples: &[DriveSample], mtp: (f64, f64)) -> (f64, u64) {
-    let segment = |k: usize| Hermite { start: time[k], end: time[k + 1], a: samples[k], b: samples[k + 1] };
-    let mut foot = FootDynamics::new(model.clone(), time[FIRST], &segment(FIRST), mtp.0, mtp.1).expect("start");
-    let mut peak = 0.0_f64;
-    for k in FIRST..LAST {
-        foot.advance(&segment(k), time[k + 1]).expect("step");
-        peak = peak.max(foot.outputs().contact.ground.force.y);
+/// How the stance is stepped: the integrator settings and the communication points (every
+/// `stride`-th trial sample, 0.5 ms apart, and the stance's end).
+#[derive(Clone, Copy)]
+struct Configuration {
+    name: &'static str,
+    formulation: Formulation,
+    settings: IntegratorSettings,
+    stride: usize,
+}
+
+impl Configuration {
+    fn fixed(name: &'static str, h: f64) -> Self {
+        let stride = (h / 5e-4).round() as usize;
+        Configuration { name, formulation: Formulation::Minimal, settings: IntegratorSettings { max_step: h, tolerance: f64::INFINITY, ..Default::default() }, stride }
     }
-    (peak, foot.integrator.statistics.steps)
+
+    fn model(&self) -> FootModel {
+        let mut model = paper_model(FootType::Normal, FLOOR).expect("paper model");
+        model.parameters.integrator = self.settings;
+        model.parameters.formulation = self.formulation;
+        FootModel::new(model.parameters, model.contact).expect("model")
+    }
+
+    /// The same with the internal step halved (fixed steps: half of it; adaptive: a fixed
+    /// step of half the largest).
+    fn halved(&self) -> Self {
+        Configuration { settings: IntegratorSettings { max_step: 0.5 * self.settings.max_step, tolerance: f64::INFINITY, ..self.settings }, ..*self }
+    }
+}
+
+fn communication_points(stride: usize) -> Vec<usize> {
+    let mut points: Vec<usize> = (FIRST..=LAST).step_by(stride).collect();
+    if *points.last().expect("one") != LAST {
+        points.push(LAST);
+    }
+    points
+}
+
+/// At the communication points: vertical GRF and the toes' part of it; the internal steps.
+fn stance(model: &FootModel, trial: &Trial, stride: usize) -> (Vec<[f64; 2]>, u64) {
+    let points = communication_points(stride);
+    let mut foot = FootDynamics::new(model.clone(), trial.time[FIRST], &trial.trajectory, trial.mtp.0, trial.mtp.1).expect("start");
+    let record = |f: &FootDynamics| [f.contact().ground.force.y, f.contact().toes.force.y];
+    let mut forces = Vec::with_capacity(points.len());
+    forces.push(record(&foot));
+    for &k in &points[1..] {
+        foot.advance(&trial.trajectory, trial.time[k]).expect("step");
+        forces.push(record(&foot));
+    }
+    (forces, foot.integrator.statistics.steps)
+}
+
+/// RMS difference of component `i` in % of its peak in `fine`, and the peak.
+fn change(coarse: &[[f64; 2]], fine: &[[f64; 2]], i: usize) -> (f64, f64) {
+    let peak = fine.iter().fold(0.0_f64, |a, b| a.max(b[i].abs()));
+    let rms = (coarse.iter().zip(fine).map(|(a, b)| (a[i] - b[i]).powi(2)).sum::<f64>() / fine.len() as f64).sqrt();
+    (100.0 * rms / peak, peak)
+}
+
+fn report(configuration: &Configuration, trial: &Trial) {
+    let model = configuration.model();
+    let (coarse, steps) = stance(&model, trial, configuration.stride);
+    let (fine, _) = stance(&configuration.halved().model(), trial, configuration.stride);
+    let (grf, peak) = change(&coarse, &fine, 0);
+    let (toes, toes_peak) = change(&coarse, &fine, 1);
+    let mut walls: Vec<f64> = (0..21)
+        .map(|_| {
+            let started = Instant::now();
+            black_box(stance(&model, trial, configuration.stride));
+            started.elapsed().as_secs_f64()
+        })
+        .collect();
+    walls.sort_by(f64::total_cmp);
+    let wall = walls[walls.len() / 2];
+    let simulated = trial.time[LAST] - trial.time[FIRST];
+    println!(
+        "{}: {steps} internal steps, {:.3} ms wall, {:.0}x real time, {:.2} us per step; halving the step changes (RMS) the vertical GRF by {grf:.1e} % of its {peak:.0} N peak, the toes' vertical force by {toes:.1e} % of its {toes_peak:.0} N peak",
+        configuration.name,
+        1e3 * wall,
+        simulated / wall,
+        1e6 * wall / steps as f64,
+    );
+}
+
+const INPUT_NAMES: [&str; 15] = [
+    "knee.position.x", "knee.position.y", "knee.position.z", "knee.velocity.x", "knee.velocity.y", "knee.velocity.z",
+    "shank.orientation.w", "shank.orientation.x", "shank.orientation.y", "shank.orientation.z",
+    "shank.angular_velocity.x", "shank.angular_velocity.y", "shank.angular_velocity.z", "ankle.angle", "ankle.speed",
+];
+const INPUT_COLUMNS: [&str; 15] = [
+    "knee_px", "knee_py", "knee_pz", "knee_vx", "knee_vy", "knee_vz", "tibia_qw", "tibia_qx", "tibia_qy", "tibia_qz", "tibia_wx", "tibia_wy", "tibia_wz", "ankle_angle", "ankle_speed",
+];
+const OUTPUT_NAMES: [&str; 12] = [
+    "grf.force.x", "grf.force.y", "grf.force.z", "grf.cop.x", "grf.cop.z", "grf.free_moment", "mtp.angle", "mtp.speed", "knee.force.x", "knee.force.y", "knee.force.z", "knee.moment.z",
+];
+
+fn vr(name: &str) -> u32 {
+    model_description::value_reference(name).expect("variable")
+}
+
+/// One stance through the fmi2 functions in `mode = dynamics` with the paper's model (as the
+/// README's FMU example), communication every `stride` samples, `dynamics.max_step` = `max_step`.
+fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> f64 {
+    let callbacks = Fmi2CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
+    let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
+    let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
+    assert!(!c.is_null());
+    let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::Ok);
+    let integers = [(vr("mode"), 2), (vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)];
+    for (r, v) in integers {
+        ok(fmi2::fmi2SetInteger(c, &r, 1, &v));
+    }
+    let preset = c"foot-model-paper-9";
+    ok(fmi2::fmi2SetString(c, &vr("spheres.preset"), 1, &preset.as_ptr()));
+    let reals = [
+        (vr("normal.hunt_crossley.stiffness"), 4.0e4),
+        (vr("normal.hunt_crossley.damping"), 1.0e3),
+        (vr("floor.height"), FLOOR),
+        (vr("dynamics.max_step"), max_step),
+        (vr("mtp.start_angle"), trial.mtp.0),
+        (vr("mtp.start_speed"), trial.mtp.1),
+    ];
+    for (r, v) in reals {
+        ok(fmi2::fmi2SetReal(c, &r, 1, &v));
+    }
+    let inputs = INPUT_NAMES.map(vr);
+    let outputs = OUTPUT_NAMES.map(vr);
+    ok(fmi2::fmi2SetupExperiment(c, 0, 0.0, trial.time[FIRST], 0, 0.0));
+    ok(fmi2::fmi2EnterInitializationMode(c));
+    ok(fmi2::fmi2SetReal(c, inputs.as_ptr(), inputs.len(), trial.inputs[FIRST].as_ptr()));
+    ok(fmi2::fmi2ExitInitializationMode(c));
+    let mut out = [0.0; 12];
+    let mut peak = 0.0_f64;
+    let points = communication_points(stride);
+    for w in points.windows(2) {
+        ok(fmi2::fmi2SetReal(c, inputs.as_ptr(), inputs.len(), trial.inputs[w[0]].as_ptr()));
+        ok(fmi2::fmi2DoStep(c, trial.time[w[0]], trial.time[w[1]] - trial.time[w[0]], 1));
+        ok(fmi2::fmi2GetReal(c, outputs.as_ptr(), outputs.len(), out.as_mut_ptr()));
+        peak = peak.max(out[1]);
+    }
+    fmi2::fmi2FreeInstance(c);
+    peak
+}
+
+fn report_fmu(trial: &Trial, name: &str, stride: usize, max_step: f64) {
+    let mut walls: Vec<f64> = (0..21)
+        .map(|_| {
+            let started = Instant::now();
+            black_box(fmu_stance(trial, stride, max_step));
+            started.elapsed().as_secs_f64()
+        })
+        .collect();
+    walls.sort_by(f64::total_cmp);
+    let wall = walls[walls.len() / 2];
+    let steps = communication_points(stride).len() - 1;
+    println!(
+        "FMU, {name}: {steps} fmi2DoStep calls, {:.3} ms wall (instantiate to free), {:.0}x real time, {:.2} us per call; peak Fy {:.0} N",
+        1e3 * wall,
+        (trial.time[LAST] - trial.time[FIRST]) / wall,
+        1e6 * wall / steps as f64,
+        fmu_stance(trial, stride, max_step)
+    );
 }
 
 fn dynamics(c: &mut Criterion) {
-    let (time, samples, mtp_angle, mtp_speed) = shank();
-    let model = paper_model(FootType::Normal, FLOOR).expect("paper model");
-    let mtp = (mtp_angle[FIRST], mtp_speed[FIRST]);
-    let simulated = time[LAST] - time[FIRST];
-    let started = Instant::now();
-    let (peak, steps) = stance(&model, &time, &samples, mtp);
-    let wall = started.elapsed().as_secs_f64();
-    println!(
-        "one stance ({simulated:.4} s simulated): {steps} internal steps, {:.1} ms wall, {:.1}x real time, peak Fy {peak:.0} N",
-        1e3 * wall,
-        simulated / wall
-    );
-    let mut group = c.benchmark_group("dynamics");
+    let trial = trial();
+    let default = IntegratorSettings::default();
+    let configurations = [
+        Configuration { name: "minimal, default settings, 0.5 ms communication", formulation: Formulation::Minimal, settings: default, stride: 1 },
+        Configuration { name: "natural, default settings, 0.5 ms communication", formulation: Formulation::Natural, settings: default, stride: 1 },
+        Configuration::fixed("minimal, fixed 1 ms steps, 1 ms communication", 1e-3),
+        Configuration::fixed("minimal, fixed 2 ms steps, 2 ms communication", 2e-3),
+    ];
+    println!("one stance ({:.4} s simulated), paper model:", trial.time[LAST] - trial.time[FIRST]);
+    for configuration in &configurations {
+        report(configuration, &trial);
+    }
+    let fmu_cases = [("0.5 ms communication, default dynamics.max_step 1 ms", 1, 1e-3), ("1 ms communication, default dynamics.max_step 1 ms", 2, 1e-3), ("2 ms communication, dynamics.max_step 2 ms", 4, 2e-3)];
+    for (name, stride, max_step) in fmu_cases {
+        report_fmu(&trial, name, stride, max_step);
+    }
+    let mut group = c.benchmark_group("dynamics stance");
     group.sample_size(10);
-    group.bench_function("stance 1, paper model, 0.5 ms communication", |b| b.iter(|| black_box(stance(&model, &time, &samples, mtp))));
+    for configuration in &configurations {
+        let model = configuration.model();
+        group.bench_function(configuration.name, |b| b.iter(|| black_box(stance(&model, &trial, configuration.stride))));
+    }
+    for (name, stride, max_step) in fmu_cases {
+        group.bench_function(format!("FMU, {name}"), |b| b.iter(|| black_box(fmu_stance(&trial, stride, max_step))));
+    }
     group.finish();
 }
 

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use footcontact::contact::{ContactModel, ContactResult, Vec3};
 use footcontact::dynamics::presets::{self, FootType, PAPER_COULOMB, PAPER_DAMPING, PAPER_MTP, PAPER_STIFFNESS, PAPER_VISCOUS};
-use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, Hermite};
+use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, FootParameters, Formulation, Hermite};
 use serde::Serialize;
 
 use crate::butterworth::Butterworth2;
@@ -85,9 +85,11 @@ impl ShankTrial {
     }
 }
 
-/// The paper's model for a foot type on a floor at `floor_height`.
-pub fn paper_model(foot: FootType, floor_height: f64) -> Result<FootModel, String> {
-    presets::paper_model(foot, floor_height).map_err(|e| e.to_string())
+/// The paper's model for a foot type on a floor at `floor_height`, integrated in `formulation`.
+pub fn paper_model(foot: FootType, floor_height: f64, formulation: Formulation) -> Result<FootModel, String> {
+    let model = presets::paper_model(foot, floor_height).map_err(|e| e.to_string())?;
+    let parameters = FootParameters { formulation, ..model.parameters };
+    FootModel::new(parameters, model.contact).map_err(|e| e.to_string())
 }
 
 /// One simulated sample.
@@ -241,7 +243,7 @@ struct Summary {
     real_time_factor: f64,
 }
 
-pub fn run(out: &Path, filter: KneeFilter) -> Result<(), String> {
+pub fn run(out: &Path, filter: KneeFilter, formulation: Formulation) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let dir = Trial::bundled_dir();
     let trial = ShankTrial::load(&dir, filter)?;
@@ -251,7 +253,7 @@ pub fn run(out: &Path, filter: KneeFilter) -> Result<(), String> {
     // Floor height fitted on stance 1 (normal foot, vertical RMS error).
     let (s1, e1) = (index_of(&trial, STANCES[0].start), index_of(&trial, STANCES[0].end));
     let objective = |h: f64| -> Result<f64, String> {
-        let r = simulate(paper_model(FootType::Normal, h)?, &trial, s1, e1)?;
+        let r = simulate(paper_model(FootType::Normal, h, formulation)?, &trial, s1, e1)?;
         let fy: Vec<f64> = (0..trial.time.len()).map(|k| if k >= s1 && k <= e1 { r.rows[k - s1].contact.ground.force.y } else { f64::NAN }).collect();
         Ok(rms_error(&fy, &plate.grf.fy, s1..=e1))
     };
@@ -259,7 +261,7 @@ pub fn run(out: &Path, filter: KneeFilter) -> Result<(), String> {
     let floor = best.x;
     println!("floor height fitted on stance 1: {:.2} mm (vertical RMS {:.0} N, {} runs)", 1e3 * floor, best.value, best.evaluations);
 
-    let model = paper_model(FootType::Normal, floor)?;
+    let model = paper_model(FootType::Normal, floor, formulation)?;
     let contact = model.contact.clone();
     let normal = simulate(model, &trial, 0, last)?;
     let stances: Vec<StanceSummary> = STANCES.iter().map(|s| summarize(&trial, &plate, &normal, s)).collect();
@@ -298,7 +300,7 @@ pub fn run(out: &Path, filter: KneeFilter) -> Result<(), String> {
     // Foot types on the same floor.
     let mut types = Vec::new();
     for foot in FootType::ALL {
-        let run = if foot == FootType::Normal { None } else { Some(simulate(paper_model(foot, floor)?, &trial, 0, last)?) };
+        let run = if foot == FootType::Normal { None } else { Some(simulate(paper_model(foot, floor, formulation)?, &trial, 0, last)?) };
         let r = run.as_ref().unwrap_or(&normal);
         types.push((foot.name().to_string(), r.rows.iter().map(|x| (x.time, x.contact.ground.force.y)).collect::<Vec<_>>()));
     }

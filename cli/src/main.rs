@@ -6,7 +6,7 @@
 //! footcontact identify [--config FILE] [--stances 1,2] [--out DIR] [--fmu PATH] [--starts N] [--generations N] [--seed S]
 //! footcontact validate [--config FILE] [--out DIR] [--fmu PATH] [--starts N] [--generations N] [--seed S]
 //! footcontact bench-identify [--config FILE] [--repeats N] [--out FILE]
-//! footcontact dynamics [--out DIR] [--knee-filter none|causal|zero-lag]
+//! footcontact dynamics [--out DIR] [--knee-filter none|causal|zero-lag] [--formulation minimal|natural]
 //! ```
 //! Arguments are parsed by hand (std::env::args): two subcommands with three options do not
 //! need a parser dependency.
@@ -24,6 +24,8 @@ mod walk;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use footcontact::dynamics::Formulation;
 
 /// The workspace (the parent of this crate).
 pub fn workspace_root() -> PathBuf {
@@ -68,7 +70,7 @@ usage:
       The identification benchmark: times N (default 3) identifications of the bench config
       (default cli/config/identify-bench-10.json: ten parameters on stance 1) and one objective
       evaluation; writes FILE (default <workspace>/target/bench/identify.json).
-  footcontact dynamics [--out DIR] [--knee-filter none|causal|zero-lag]
+  footcontact dynamics [--out DIR] [--knee-filter none|causal|zero-lag] [--formulation minimal|natural]
       The foot-model paper's forward dynamics (library, no FMU): the trial's shank kinematics
       (shank_right.csv; knee trajectory optionally pre-filtered by the paper's 2nd-order 2.5 Hz
       Butterworth, causal or zero-lag) drive shank and hindfoot, the toes move on the MTP
@@ -76,6 +78,8 @@ usage:
       DIR/dynamics.csv, dynamics_grf.svg (vertical/AP GRF, COP x, MTP angle vs measured),
       dynamics_foot_types.svg, dynamics_hysteresis.svg, dynamics_summary.json (with the
       per-sphere table at 10/27/49/68 % of the gait cycle). Default DIR: <target>/dynamics.
+      --formulation: the MTP angle alone (minimal, default, fast) or the natural coordinates
+      (the reference multibody formulation); both integrate the same dynamics.
   footcontact help";
 
 #[derive(Debug, PartialEq)]
@@ -85,7 +89,7 @@ enum Command {
     Identify { config: PathBuf, overrides: identify::Overrides, out: PathBuf, fmu: Option<PathBuf> },
     Validate { config: PathBuf, overrides: identify::Overrides, out: PathBuf, fmu: Option<PathBuf> },
     BenchIdentify { config: PathBuf, repeats: usize, out: PathBuf },
-    Dynamics { out: PathBuf, filter: dynamics::KneeFilter },
+    Dynamics { out: PathBuf, filter: dynamics::KneeFilter, formulation: Formulation },
     Help,
 }
 
@@ -118,7 +122,7 @@ fn parse(args: &[String]) -> Result<Command, String> {
         "identify" => &["--config", "--stances", "--out", "--fmu", "--starts", "--generations", "--seed"],
         "validate" => &["--config", "--out", "--fmu", "--starts", "--generations", "--seed"],
         "bench-identify" => &["--config", "--repeats", "--out"],
-        "dynamics" => &["--out", "--knee-filter"],
+        "dynamics" => &["--out", "--knee-filter", "--formulation"],
         "help" | "-h" | "--help" => return Ok(Command::Help),
         other => return Err(format!("unknown subcommand \"{other}\"")),
     };
@@ -148,6 +152,11 @@ fn parse(args: &[String]) -> Result<Command, String> {
         "dynamics" => Ok(Command::Dynamics {
             out: get("--out").map(PathBuf::from).unwrap_or_else(|| target_subdir("dynamics")),
             filter: dynamics::KneeFilter::from_name(get("--knee-filter").as_deref().unwrap_or("none"))?,
+            formulation: match get("--formulation").as_deref().unwrap_or("minimal") {
+                "minimal" => Formulation::Minimal,
+                "natural" => Formulation::Natural,
+                other => return Err(format!("--formulation {other}: expected minimal or natural")),
+            },
         }),
         "bench-identify" => Ok(Command::BenchIdentify {
             config: get("--config").map(PathBuf::from).unwrap_or_else(identify::bench::default_bench_config),
@@ -233,7 +242,7 @@ fn main() -> ExitCode {
             validate::run(&validate::ValidateOptions { config, overrides, out, fmu }).map(|_| ())
         }
         Command::BenchIdentify { config, repeats, out } => identify::bench::run(&config, repeats, &out).map(|_| ()),
-        Command::Dynamics { out, filter } => dynamics::run(&out, filter),
+        Command::Dynamics { out, filter, formulation } => dynamics::run(&out, filter, formulation),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -288,7 +297,7 @@ mod tests {
         );
         assert_eq!(
             parse(&args("dynamics --knee-filter zero-lag --out d")).unwrap(),
-            Command::Dynamics { out: "d".into(), filter: dynamics::KneeFilter::ZeroLag }
+            Command::Dynamics { out: "d".into(), filter: dynamics::KneeFilter::ZeroLag, formulation: Formulation::Minimal }
         );
         assert!(parse(&args("dynamics --knee-filter fast")).unwrap_err().contains("zero-lag"));
         assert_eq!(parse(&args("walk --help")).unwrap(), Command::Help);

@@ -231,6 +231,7 @@ pub enum DynamicsKey {
     Gravity,
     MaxStep,
     Tolerance,
+    Formulation,
     // outputs
     MtpAngle,
     MtpSpeed,
@@ -257,6 +258,15 @@ pub const MODE: Enumeration = Enumeration {
     items: &[
         (1, "contact", "Contact: hindfoot and toes poses in, contact wrenches out"),
         (2, "dynamics", "Forward dynamics (foot-model paper): knee point, shank orientation and ankle angle in; the toes integrated about the MTP on its spring-damper; contact wrenches, MTP angle, knee load out"),
+    ],
+};
+
+pub const FORMULATION: Enumeration = Enumeration {
+    name: "Formulation",
+    description: "Coordinates the forward dynamics integrates",
+    items: &[
+        (1, "minimal", "The MTP angle alone: one scalar equation of motion of the toes about the MTP axis (fast)"),
+        (2, "natural", "Natural (fully Cartesian) coordinates of shank, hindfoot and toes, index-3 augmented Lagrangian (the general multibody formulation, the reference)"),
     ],
 };
 // --- end issue 3
@@ -446,8 +456,8 @@ pub const FOOT_SIDE: Enumeration = Enumeration {
 };
 // --- end issue 5
 
-pub fn enumerations() -> [&'static Enumeration; 6] {
-    [&UP_AXIS, &NORMAL_LAW, &FRICTION_LAW, &DAMPING_MODEL, &FOOT_SIDE, &MODE]
+pub fn enumerations() -> [&'static Enumeration; 7] {
+    [&UP_AXIS, &NORMAL_LAW, &FRICTION_LAW, &DAMPING_MODEL, &FOOT_SIDE, &MODE, &FORMULATION]
 }
 
 /// The table, built once per process (immutable afterwards).
@@ -630,6 +640,7 @@ fn dynamics_variables(b: &mut Builder) {
     b.real_parameter("dynamics.max_step", d(DynamicsKey::MaxStep), Fixed, 1e-3, Some("s"), Some(1e-7), Some(1.0), "Largest internal step of the forward dynamics (implicit trapezoidal, error-controlled)")
         .display_unit = Some("ms");
     b.real_parameter("dynamics.tolerance", d(DynamicsKey::Tolerance), Fixed, 1e-6, Some("m"), Some(1e-12), Some(1.0), "Local position error per internal step that the step-size control keeps");
+    b.enum_parameter("dynamics.formulation", d(DynamicsKey::Formulation), &FORMULATION, 1, "1 = minimal (the MTP angle alone, fast), 2 = natural coordinates (the reference multibody formulation); both integrate the same dynamics with the same trapezoidal rule and step control");
 
     b.output("mtp.angle".into(), d(DynamicsKey::MtpAngle), Some("rad"), "mode = dynamics: MTP angle (toes dorsiflexion > 0)".into());
     b.output("mtp.speed".into(), d(DynamicsKey::MtpSpeed), Some("rad/s"), "mode = dynamics: MTP angular speed".into());

@@ -199,6 +199,32 @@ impl ContactModel {
         }
     }
 
+    /// The wrench of one segment's spheres about the segment origin (ground axes), friction as
+    /// at contact onset (as [`ContactModel::evaluate_into`]): what a forward-dynamics
+    /// iteration needs, without per-sphere results or the ground reaction.
+    pub fn segment_wrench(&self, segment: Segment, kinematics: &SegmentKinematics) -> Wrench {
+        match self.floor.up {
+            UpAxis::Y => self.segment_wrench_axis::<1>(segment, kinematics),
+            UpAxis::Z => self.segment_wrench_axis::<2>(segment, kinematics),
+        }
+    }
+
+    fn segment_wrench_axis<const UP: usize>(&self, segment: Segment, kinematics: &SegmentKinematics) -> Wrench {
+        let rotation: Matrix3<f64> = kinematics.orientation.to_rotation_matrix().into_inner();
+        let mut wrench = Wrench::default();
+        for sphere in self.spheres.iter().filter(|s| s.segment == segment) {
+            let (contact, arm) = sphere_plane_axis::<UP>(&sphere.center, sphere.radius, &rotation, kinematics, &self.floor);
+            let f_n = if contact.in_contact { self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius) } else { 0.0 };
+            if f_n > 0.0 {
+                let mut force = self.friction_law.friction(f_n, &contact.slip_velocity).force;
+                force[UP] += f_n;
+                wrench.force += force;
+                wrench.moment += arm.cross(&force);
+            }
+        }
+        wrench
+    }
+
     #[inline(always)]
     fn accumulate<const UP: usize>(&self, kinematics: &FootKinematics, mut state: Option<&mut ContactState>, result: &mut ContactResult) {
         // One rotation matrix per segment, not one quaternion rotation per sphere.
@@ -314,6 +340,23 @@ mod tests {
                 velocity: Vec3::new(-0.02, -0.05, 0.01),
                 angular_velocity: Vec3::new(0.1, 0.4, -2.0),
             },
+        }
+    }
+
+    #[test]
+    fn segment_wrench_is_the_evaluations_segment_wrench() {
+        // The paper's larger spheres sit higher in the segment frames: lower that foot.
+        for (preset, drop) in [("opensim-moco-6", 0.0), ("foot-model-paper-9", 0.03)] {
+            let mut kin = moving_foot();
+            kin.hindfoot.position.y -= drop;
+            kin.toes.position.y -= drop;
+            let model = ContactModel::new(sphere_preset(preset).unwrap(), hertz(), opensim_friction(), y_floor(), 1.0).unwrap();
+            let r = model.evaluate(&kin);
+            assert!(r.toes.force.norm() > 0.0 && r.hindfoot.force.norm() > 0.0, "{preset}: both segments in contact");
+            for (segment, wrench) in [(Segment::Hindfoot, r.hindfoot), (Segment::Toes, r.toes)] {
+                let w = model.segment_wrench(segment, kin.segment(segment));
+                assert!((w.force - wrench.force).norm() < 1e-12 && (w.moment - wrench.moment).norm() < 1e-12, "{preset} {segment:?}");
+            }
         }
     }
 

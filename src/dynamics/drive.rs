@@ -169,6 +169,34 @@ impl Drive for Hermite {
     }
 }
 
+/// A whole trajectory: samples at increasing times, cubic Hermite between neighbours (a
+/// step may span several samples). Outside the samples it holds the end values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    times: Vec<f64>,
+    samples: Vec<DriveSample>,
+}
+
+impl Trajectory {
+    /// None unless there are two or more samples at strictly increasing times.
+    pub fn new(times: Vec<f64>, samples: Vec<DriveSample>) -> Option<Self> {
+        (times.len() == samples.len() && times.len() >= 2 && times.windows(2).all(|w| w[0] < w[1])).then_some(Trajectory { times, samples })
+    }
+
+    /// The Hermite segment of samples k and k + 1.
+    pub fn segment(&self, k: usize) -> Hermite {
+        Hermite { start: self.times[k], end: self.times[k + 1], a: self.samples[k], b: self.samples[k + 1] }
+    }
+}
+
+impl Drive for Trajectory {
+    fn sample(&self, t: f64) -> DriveSample {
+        // The segment [t_k, t_k+1] holding t (the earlier one at a sample time).
+        let k = self.times.partition_point(|&x| x < t).clamp(1, self.times.len() - 1) - 1;
+        self.segment(k).sample(t)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,6 +210,18 @@ mod tests {
             let e = f(t0 + tau);
             assert!((p - e.0).abs() < 1e-12 && (v - e.1).abs() < 1e-12 && (a - e.2).abs() < 1e-11);
         }
+    }
+
+    #[test]
+    fn a_trajectory_is_its_hermite_segments() {
+        let sample = |k: f64| DriveSample::new(Vec3::new(k, k * k, 0.0), Vec3::new(1.0, 2.0 * k, 0.0), Quaternion::from_scaled_axis(Vec3::z() * 0.1 * k), Vec3::z() * 0.1, 0.2 * k, 0.2);
+        let times = vec![0.0, 1.0, 2.5];
+        let trajectory = Trajectory::new(times.clone(), vec![sample(0.0), sample(1.0), sample(2.5)]).unwrap();
+        for (t, k) in [(0.0, 0), (0.4, 0), (1.0, 0), (1.7, 1), (2.5, 1)] {
+            assert_eq!(trajectory.sample(t), trajectory.segment(k).sample(t), "t = {t}");
+        }
+        assert_eq!(trajectory.sample(1.0).knee_position, Vec3::new(1.0, 1.0, 0.0));
+        assert!(Trajectory::new(vec![0.0, 0.0], vec![sample(0.0), sample(0.0)]).is_none());
     }
 
     #[test]

@@ -19,11 +19,14 @@
 //! Frames follow OpenSim (`foot_chain_right.json`): the shank frame is `tibia`, the hindfoot
 //! frame `calcn` (with the welded talus), the toes frame `toes` with its origin at the MTP
 //! joint centre.
+use std::sync::Arc;
+
 use nalgebra::{DVector, Matrix3, Rotation3, Unit};
 
 use super::body::Body;
 use super::drive::{Drive, DriveSample};
 use super::integrator::{Integrator, IntegratorSettings, State};
+use super::minimal_coordinate::{self, DrivenHindfoot, MtpState, ToesEquation};
 use super::natural_coordinates::{Element, Entity, EntityKind};
 use super::system::{Forcing, MultibodySystem, SystemBuilder};
 use super::torsional_spring::TorsionalSpringDamper;
@@ -131,6 +134,18 @@ pub struct MtpJoint {
     pub neutral_angle: f64,
 }
 
+/// The coordinates the integrator solves for (both integrate the same dynamics with the same
+/// trapezoidal rule and step control).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Formulation {
+    /// The MTP angle alone ([`super::minimal_coordinate`]): a scalar equation, the fast default.
+    #[default]
+    Minimal,
+    /// The natural coordinates of the chain, index-3 augmented Lagrangian
+    /// ([`super::integrator`]): the general multibody formulation, the reference.
+    Natural,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct FootParameters {
     pub geometry: ChainGeometry,
@@ -141,6 +156,7 @@ pub struct FootParameters {
     /// Gravitational acceleration, m/s², acting against the floor normal.
     pub gravity: f64,
     pub integrator: IntegratorSettings,
+    pub formulation: Formulation,
 }
 
 /// Unit vector along the part of `v` perpendicular to `axis` (`fallback` if v ∥ axis).
@@ -203,24 +219,31 @@ impl LocalValues {
 
 /// Pose, twist and their rates of a rigid body, about a reference point.
 #[derive(Debug, Clone, Copy)]
-struct RigidMotion {
+pub(super) struct RigidMotion {
     point: Vec3,
     point_local: Vec3,
-    rotation: Matrix3<f64>,
+    pub(super) rotation: Matrix3<f64>,
     velocity: Vec3,
     acceleration: Vec3,
-    omega: Vec3,
-    alpha: Vec3,
+    pub(super) omega: Vec3,
+    pub(super) alpha: Vec3,
 }
 
 impl RigidMotion {
-    fn point(&self, local: &Vec3) -> (Vec3, Vec3, Vec3) {
+    /// Position, velocity and acceleration of the body-fixed point `local`.
+    pub(super) fn point(&self, local: &Vec3) -> (Vec3, Vec3, Vec3) {
         let r = self.rotation * (local - self.point_local);
         (
             self.point + r,
             self.velocity + self.omega.cross(&r),
             self.acceleration + self.alpha.cross(&r) + self.omega.cross(&self.omega.cross(&r)),
         )
+    }
+
+    /// Pose and twist of the body frame's origin.
+    pub(super) fn kinematics(&self) -> SegmentKinematics {
+        let (position, velocity, _) = self.point(&Vec3::zeros());
+        SegmentKinematics { position, orientation: Quaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.rotation)), velocity, angular_velocity: self.omega }
     }
 
     fn vector(&self, local: &Vec3) -> (Vec3, Vec3, Vec3) {
@@ -240,6 +263,8 @@ pub struct FootModel {
     /// The toes' spheres alone: the only contact forces on the free coordinates, so the
     /// integrator's force evaluations skip the (prescribed) hindfoot's spheres.
     toes_contact: Option<ContactModel>,
+    /// The toes' equation in the minimal coordinate.
+    pub toes_equation: ToesEquation,
     local: LocalValues,
     shank: usize,
     hindfoot: usize,
@@ -327,10 +352,18 @@ impl FootModel {
         } else {
             Some(ContactModel::new(toes_spheres, contact.normal_law, contact.friction_law, contact.floor, contact.cop_force_threshold).map_err(|e| DynamicsError::new(e.to_string()))?)
         };
-        Ok(FootModel { parameters, contact, system, entities: e, spring, toes_contact, local, shank, hindfoot, toes })
+        let toes_equation = ToesEquation::new(&parameters, -contact.floor.normal() * parameters.gravity, system.bodies[toes].length());
+        Ok(FootModel { parameters, contact, system, entities: e, spring, toes_contact, toes_equation, local, shank, hindfoot, toes })
     }
 
-    fn shank_motion(&self, s: &DriveSample) -> RigidMotion {
+    /// The driven hindfoot for the drive sample, as the minimal coordinate's equation needs it.
+    pub fn driven_hindfoot(&self, s: &DriveSample) -> DrivenHindfoot {
+        let shank = self.shank_motion(s);
+        let hindfoot = self.hindfoot_motion(s, &shank);
+        self.toes_equation.driven_hindfoot(&hindfoot, hindfoot.point(&self.parameters.geometry.mtp_in_hindfoot))
+    }
+
+    pub(super) fn shank_motion(&self, s: &DriveSample) -> RigidMotion {
         RigidMotion {
             point: s.knee_position,
             point_local: self.parameters.geometry.knee_in_shank,
@@ -342,7 +375,7 @@ impl FootModel {
         }
     }
 
-    fn hindfoot_motion(&self, s: &DriveSample, shank: &RigidMotion) -> RigidMotion {
+    pub(super) fn hindfoot_motion(&self, s: &DriveSample, shank: &RigidMotion) -> RigidMotion {
         let g = &self.parameters.geometry;
         let axis = shank.rotation * g.ankle_axis_in_shank;
         let ankle = Rotation3::from_axis_angle(&Unit::new_unchecked(g.ankle_axis_in_shank), s.ankle_angle);
@@ -379,8 +412,15 @@ impl FootModel {
     }
 
     /// A consistent state at `time`: driven entities from the sample, the toes at MTP angle
-    /// `mtp_angle` turning at `mtp_speed` relative to the hindfoot.
+    /// `mtp_angle` turning at `mtp_speed` relative to the hindfoot (accelerations and
+    /// multipliers for [`Integrator::initialize`] to set).
     pub fn initial_state(&self, time: f64, s: &DriveSample, mtp_angle: f64, mtp_speed: f64) -> State {
+        self.natural_state(time, s, mtp_angle, mtp_speed, 0.0)
+    }
+
+    /// The natural coordinates, velocities and accelerations of the chain at the drive sample
+    /// and the MTP angle, speed and acceleration (multipliers zero).
+    pub fn natural_state(&self, time: f64, s: &DriveSample, mtp_angle: f64, mtp_speed: f64, mtp_acceleration: f64) -> State {
         let n = self.system.coordinate_count();
         let (mut q, mut qd, mut qdd) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
         self.prescribe(s, &mut q, &mut qd, &mut qdd);
@@ -397,15 +437,14 @@ impl FootModel {
             velocity,
             acceleration,
             omega: hindfoot.omega + axis * mtp_speed,
-            alpha: hindfoot.alpha,
+            alpha: hindfoot.alpha + hindfoot.omega.cross(&axis) * mtp_speed + axis * mtp_acceleration,
         };
-        let (tp, tv, _) = toes.point(&self.local.toe_point);
-        let (up, uv, _) = toes.vector(&self.local.toes_vector);
         let e = &self.entities;
-        e.toe_point.set(&mut q, &tp);
-        e.toe_point.set(&mut qd, &tv);
-        e.toes_vector.set(&mut q, &up);
-        e.toes_vector.set(&mut qd, &uv);
+        for (entity, (x, v, a)) in [(e.toe_point, toes.point(&self.local.toe_point)), (e.toes_vector, toes.vector(&self.local.toes_vector))] {
+            entity.set(&mut q, &x);
+            entity.set(&mut qd, &v);
+            entity.set(&mut qdd, &a);
+        }
         State { time, q, qd, qdd, multipliers: DVector::zeros(self.system.constraints.len()) }
     }
 
@@ -471,7 +510,7 @@ pub struct Dissipation {
 
 /// Dissipated powers (W) at a state: contact damping Σ (f_n − f_elastic) δ̇ over the spheres
 /// in contact, friction −Σ f_t·v_t, MTP damper c θ̇².
-fn dissipated_powers(model: &FootModel, result: &ContactResult, q: &DVector<f64>, qd: &DVector<f64>) -> [f64; 3] {
+fn dissipated_powers(model: &FootModel, result: &ContactResult, mtp_speed: f64) -> [f64; 3] {
     let mut contact = 0.0;
     let mut friction = 0.0;
     for (sphere, r) in model.contact.spheres.iter().zip(result.sphere_results()) {
@@ -481,7 +520,7 @@ fn dissipated_powers(model: &FootModel, result: &ContactResult, q: &DVector<f64>
             friction -= r.friction.force.dot(&r.contact.slip_velocity);
         }
     }
-    [contact, friction, model.spring.dissipated_power(q, qd)]
+    [contact, friction, model.spring.damping * mtp_speed * mtp_speed]
 }
 
 /// What the model gives at the current state.
@@ -512,37 +551,111 @@ pub struct FootOutputs {
     pub dissipated: Dissipation,
 }
 
-/// A state the FMU can save and restore: the integrator's state, step size and the energy
+/// The integrated state in the model's formulation.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Coordinates {
+    Natural(State),
+    Minimal(MtpState),
+}
+
+impl Coordinates {
+    pub fn time(&self) -> f64 {
+        match self {
+            Coordinates::Natural(s) => s.time,
+            Coordinates::Minimal(s) => s.time,
+        }
+    }
+}
+
+/// A state the FMU can save and restore: the integrated state, the step size and the energy
 /// totals (with the powers of the last accepted step, for the trapezoidal sums).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DynamicsSnapshot {
-    pub state: State,
+    pub coordinates: Coordinates,
     pub step: f64,
     pub dissipation: Dissipation,
     pub powers: [f64; 3],
 }
 
+/// First value of a snapshot's flat values: the formulation.
+const NATURAL_TAG: f64 = 1.0;
+const MINIMAL_TAG: f64 = 2.0;
+/// Tag, step, dissipation, powers, time.
+const HEADER: usize = 9;
+const SAMPLE_VALUES: usize = 22;
+
+fn sample_values(s: &DriveSample) -> impl Iterator<Item = f64> {
+    let o = s.shank_orientation.quaternion();
+    [s.knee_position, s.knee_velocity, s.knee_acceleration]
+        .into_iter()
+        .flat_map(|v| [v.x, v.y, v.z])
+        .chain([o.w, o.i, o.j, o.k])
+        .chain([s.shank_angular_velocity, s.shank_angular_acceleration].into_iter().flat_map(|v| [v.x, v.y, v.z]))
+        .chain([s.ankle_angle, s.ankle_speed, s.ankle_acceleration])
+}
+
+fn sample_from_values(v: &[f64]) -> DriveSample {
+    let vector = |k: usize| Vec3::new(v[k], v[k + 1], v[k + 2]);
+    DriveSample {
+        knee_position: vector(0),
+        knee_velocity: vector(3),
+        knee_acceleration: vector(6),
+        // As saved (already unit): renormalising could change the last bit.
+        shank_orientation: Quaternion::new_unchecked(nalgebra::Quaternion::new(v[9], v[10], v[11], v[12])),
+        shank_angular_velocity: vector(13),
+        shank_angular_acceleration: vector(16),
+        ankle_angle: v[19],
+        ankle_speed: v[20],
+        ankle_acceleration: v[21],
+    }
+}
+
 impl DynamicsSnapshot {
-    /// Flat values (time, step, dissipation, powers, q, q̇, q̈, λ) for serialisation.
+    /// Flat values for serialisation: formulation tag, step, dissipation, powers, time, then
+    /// q, q̇, q̈, λ (natural) or θ, θ̇, θ̈ and the drive sample (minimal).
     pub fn to_values(&self) -> Vec<f64> {
-        let mut v = vec![self.state.time, self.step, self.dissipation.contact, self.dissipation.friction, self.dissipation.mtp];
+        let tag = match self.coordinates {
+            Coordinates::Natural(_) => NATURAL_TAG,
+            Coordinates::Minimal(_) => MINIMAL_TAG,
+        };
+        let mut v = vec![tag, self.step, self.dissipation.contact, self.dissipation.friction, self.dissipation.mtp];
         v.extend_from_slice(&self.powers);
-        for x in [&self.state.q, &self.state.qd, &self.state.qdd, &self.state.multipliers] {
-            v.extend(x.iter());
+        v.push(self.coordinates.time());
+        match &self.coordinates {
+            Coordinates::Natural(s) => {
+                for x in [&s.q, &s.qd, &s.qdd, &s.multipliers] {
+                    v.extend(x.iter());
+                }
+            }
+            Coordinates::Minimal(s) => {
+                v.extend([s.angle, s.speed, s.acceleration]);
+                v.extend(sample_values(&s.sample));
+            }
         }
         v
     }
 
-    /// Inverse of [`DynamicsSnapshot::to_values`] for a model with `n` coordinates and `m`
-    /// constraints.
+    /// Inverse of [`DynamicsSnapshot::to_values`] for a model with `n` natural coordinates and
+    /// `m` constraints.
     pub fn from_values(values: &[f64], n: usize, m: usize) -> Result<Self, DynamicsError> {
-        let expected = 8 + 3 * n + m;
+        let tag = values.first().copied().unwrap_or(f64::NAN);
+        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 3 + SAMPLE_VALUES };
+        if !(tag == NATURAL_TAG || tag == MINIMAL_TAG) {
+            return Err(DynamicsError::new(format!("dynamics state: unknown formulation tag {tag}")));
+        }
         if values.len() != expected {
             return Err(DynamicsError::new(format!("dynamics state has {} values, this model needs {expected}", values.len())));
         }
-        let part = |k: usize, len: usize| DVector::from_column_slice(&values[k..k + len]);
+        let time = values[8];
+        let coordinates = if tag == NATURAL_TAG {
+            let part = |k: usize, len: usize| DVector::from_column_slice(&values[HEADER + k..HEADER + k + len]);
+            Coordinates::Natural(State { time, q: part(0, n), qd: part(n, n), qdd: part(2 * n, n), multipliers: part(3 * n, m) })
+        } else {
+            let v = &values[HEADER..];
+            Coordinates::Minimal(MtpState { time, angle: v[0], speed: v[1], acceleration: v[2], sample: sample_from_values(&v[3..]) })
+        };
         Ok(DynamicsSnapshot {
-            state: State { time: values[0], q: part(8, n), qd: part(8 + n, n), qdd: part(8 + 2 * n, n), multipliers: part(8 + 3 * n, m) },
+            coordinates,
             step: values[1],
             dissipation: Dissipation { contact: values[2], friction: values[3], mtp: values[4] },
             powers: [values[5], values[6], values[7]],
@@ -553,12 +666,14 @@ impl DynamicsSnapshot {
 /// The forward-dynamics foot: model, integrator and state.
 #[derive(Debug, Clone)]
 pub struct FootDynamics {
-    pub model: FootModel,
+    /// Shared: a copy of the dynamics (a saved state, a trial step) does not copy the model.
+    pub model: Arc<FootModel>,
     pub integrator: Integrator,
-    state: State,
+    coordinates: Coordinates,
     dissipation: Dissipation,
     powers: [f64; 3],
-    scratch: ContactResult,
+    /// The contact at the current state.
+    contact: ContactResult,
 }
 
 struct ChainForcing<'a, D: Drive> {
@@ -577,30 +692,71 @@ impl<D: Drive> Forcing for ChainForcing<'_, D> {
     }
 }
 
+fn finite_sample(drive: &impl Drive, time: f64) -> Result<DriveSample, DynamicsError> {
+    let sample = drive.sample(time);
+    if sample.is_finite() {
+        Ok(sample)
+    } else {
+        Err(DynamicsError::new(format!("drive sample at t = {time} is not finite: {sample:?}")))
+    }
+}
+
+/// The coordinates at `time` for the drive, the toes at the given MTP angle and speed, with
+/// consistent accelerations (and multipliers).
+fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, time: f64, angle: f64, speed: f64, scratch: &mut ContactResult) -> Result<Coordinates, DynamicsError> {
+    let sample = finite_sample(drive, time)?;
+    Ok(match model.parameters.formulation {
+        Formulation::Natural => {
+            let mut state = model.initial_state(time, &sample, angle, speed);
+            integrator.initialize(&model.system, &mut ChainForcing { model, drive, scratch }, &mut state)?;
+            Coordinates::Natural(state)
+        }
+        Formulation::Minimal => {
+            let acceleration = minimal_coordinate::acceleration(model, &model.driven_hindfoot(&sample), angle, speed);
+            Coordinates::Minimal(MtpState { time, angle, speed, acceleration, sample })
+        }
+    })
+}
+
+/// Evaluates all spheres at the coordinates into `result`; returns the MTP speed.
+fn evaluate_contact(model: &FootModel, coordinates: &Coordinates, result: &mut ContactResult) -> f64 {
+    match coordinates {
+        Coordinates::Natural(s) => {
+            let mut applied = DVector::zeros(model.system.coordinate_count());
+            model.add_applied_forces(&s.q, &s.qd, &mut applied, result);
+            model.spring.angular_speed(&s.q, &s.qd)
+        }
+        Coordinates::Minimal(s) => {
+            minimal_coordinate::evaluate_contact(model, &model.driven_hindfoot(&s.sample), s, result);
+            s.speed
+        }
+    }
+}
+
 impl FootDynamics {
     /// Starts at `time` with the drive's sample there and the toes at the given MTP angle
     /// and speed.
-    pub fn new(model: FootModel, time: f64, drive: &impl Drive, mtp_angle: f64, mtp_speed: f64) -> Result<Self, DynamicsError> {
-        let sample = drive.sample(time);
-        if !sample.is_finite() {
-            return Err(DynamicsError::new(format!("drive sample at t = {time} is not finite: {sample:?}")));
-        }
+    pub fn new(model: impl Into<Arc<FootModel>>, time: f64, drive: &impl Drive, mtp_angle: f64, mtp_speed: f64) -> Result<Self, DynamicsError> {
+        let model = model.into();
         let mut integrator = Integrator::new(model.parameters.integrator)?;
-        let mut state = model.initial_state(time, &sample, mtp_angle, mtp_speed);
-        let mut scratch = ContactResult::default();
-        integrator.initialize(&model.system, &mut ChainForcing { model: &model, drive, scratch: &mut scratch }, &mut state)?;
-        let mut out = DVector::zeros(model.system.coordinate_count());
-        model.add_applied_forces(&state.q, &state.qd, &mut out, &mut scratch);
-        let powers = dissipated_powers(&model, &scratch, &state.q, &state.qd);
-        Ok(FootDynamics { model, integrator, state, dissipation: Dissipation::default(), powers, scratch })
+        let mut contact = ContactResult::default();
+        let coordinates = attached(&model, &mut integrator, drive, time, mtp_angle, mtp_speed, &mut contact)?;
+        let speed = evaluate_contact(&model, &coordinates, &mut contact);
+        let powers = dissipated_powers(&model, &contact, speed);
+        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact })
     }
 
-    pub fn state(&self) -> &State {
-        &self.state
+    /// The state in natural coordinates (computed from the MTP angle in the minimal
+    /// formulation).
+    pub fn state(&self) -> State {
+        match &self.coordinates {
+            Coordinates::Natural(s) => s.clone(),
+            Coordinates::Minimal(s) => self.model.natural_state(s.time, &s.sample, s.angle, s.speed, s.acceleration),
+        }
     }
 
     pub fn time(&self) -> f64 {
-        self.state.time
+        self.coordinates.time()
     }
 
     /// Integrates to `t_end` under `drive` (which must cover [time, t_end]).
@@ -611,91 +767,148 @@ impl FootDynamics {
     /// As `advance`, calling `on_step(h, contact)` after each accepted internal step of size h
     /// with the contact result at its end (for impulses over a communication step).
     pub fn advance_observed(&mut self, drive: &impl Drive, t_end: f64, mut on_step: impl FnMut(f64, &ContactResult)) -> Result<(), DynamicsError> {
-        let model = &self.model;
-        while self.state.time < t_end {
-            let mut forcing = ChainForcing { model, drive, scratch: &mut self.scratch };
-            let h = self.integrator.advance_step(&model.system, &mut forcing, &mut self.state, t_end)?;
-            let mut out = DVector::zeros(model.system.coordinate_count());
-            model.add_applied_forces(&self.state.q, &self.state.qd, &mut out, &mut self.scratch);
-            let powers = dissipated_powers(model, &self.scratch, &self.state.q, &self.state.qd);
+        let model: &FootModel = &self.model;
+        // The natural formulation's force evaluations (toes only) go through a scratch result.
+        let mut scratch = ContactResult::default();
+        while self.coordinates.time() < t_end {
+            let h = match &mut self.coordinates {
+                Coordinates::Natural(state) => self.integrator.advance_step(&model.system, &mut ChainForcing { model, drive, scratch: &mut scratch }, state, t_end)?,
+                Coordinates::Minimal(state) => {
+                    let current = *state;
+                    let accepted = self.integrator.control_step(current.time, t_end, |integrator, h, t1| Ok(integrator.try_mtp_step(model, &current, &drive.sample(t1), h, t1)))?;
+                    let Some(((next, frame), h)) = accepted else { break };
+                    *state = next;
+                    minimal_coordinate::evaluate_contact(model, &frame, state, &mut self.contact);
+                    h
+                }
+            };
+            let speed = match &self.coordinates {
+                Coordinates::Natural(_) => evaluate_contact(model, &self.coordinates, &mut self.contact),
+                Coordinates::Minimal(s) => s.speed,
+            };
+            let powers = dissipated_powers(model, &self.contact, speed);
             self.dissipation.contact += 0.5 * h * (self.powers[0] + powers[0]);
             self.dissipation.friction += 0.5 * h * (self.powers[1] + powers[1]);
             self.dissipation.mtp += 0.5 * h * (self.powers[2] + powers[2]);
             self.powers = powers;
-            on_step(h, &self.scratch);
+            on_step(h, &self.contact);
         }
         Ok(())
     }
 
     /// The contact result at the current state.
-    pub fn contact(&self) -> ContactResult {
-        let mut applied = DVector::zeros(self.model.system.coordinate_count());
-        let mut contact = ContactResult::default();
-        self.model.add_applied_forces(&self.state.q, &self.state.qd, &mut applied, &mut contact);
-        contact
+    pub fn contact(&self) -> &ContactResult {
+        &self.contact
     }
 
     pub fn outputs(&self) -> FootOutputs {
         let model = &self.model;
-        let (q, qd) = (&self.state.q, &self.state.qd);
+        let state = match &self.coordinates {
+            Coordinates::Natural(s) => s,
+            Coordinates::Minimal(s) => return minimal_coordinate::outputs(model, s, &self.contact, self.dissipation),
+        };
+        let (q, qd) = (&state.q, &state.qd);
         let mut applied = DVector::zeros(model.system.coordinate_count());
         let mut contact = ContactResult::default();
         model.add_applied_forces(q, qd, &mut applied, &mut contact);
-        let (force, moment_origin) = model.system.driving_wrench(q, &self.state.qdd, &applied);
+        let (force, moment_origin) = model.system.driving_wrench(q, &state.qdd, &applied);
         let knee = model.entities.knee.get(q);
         let kinematics = model.foot_kinematics(q, qd);
+        let (mtp_angle, mtp_speed) = (model.spring.angle(q), model.spring.angular_speed(q, qd));
         FootOutputs {
             contact,
             shank: model.shank_kinematics(q, qd),
             hindfoot: kinematics.hindfoot,
             toes: kinematics.toes,
-            mtp_angle: model.spring.angle(q),
-            mtp_speed: model.spring.angular_speed(q, qd),
-            mtp_moment: model.spring.moment(q, qd),
+            mtp_angle,
+            mtp_speed,
+            mtp_moment: model.toes_equation.spring_moment(mtp_angle, mtp_speed),
             knee_force: -force,
             knee_moment: -(moment_origin - knee.cross(&force)),
             constraint_residual: model.system.residual_norm(q),
             kinetic_energy: model.system.kinetic_energy(qd),
-            spring_energy: model.spring.energy(q),
+            spring_energy: 0.5 * model.spring.stiffness * (mtp_angle - model.spring.neutral_angle).powi(2),
             contact_energy: contact.potential_energy(&model.contact),
             dissipated: self.dissipation,
         }
     }
 
+    /// The outputs `tau` after the current time along the motion, for output derivatives by
+    /// central differences: the driven bodies from `drive` at time + τ, the MTP angle and speed
+    /// moved along their rates (θ + τθ̇ + ½τ²θ̈, θ̇ + τθ̈), the dissipated totals along the
+    /// current powers. Evaluated in the minimal coordinate whatever the formulation (the two
+    /// agree; see the tests), so the constraint residual's rate reads 0.
+    pub fn outputs_ahead(&self, drive: &impl Drive, tau: f64) -> FootOutputs {
+        let model = &self.model;
+        let time = self.time();
+        let (angle, speed, acceleration) = match &self.coordinates {
+            Coordinates::Minimal(s) => (s.angle, s.speed, s.acceleration),
+            Coordinates::Natural(s) => {
+                let (angle, speed) = (model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd));
+                (angle, speed, minimal_coordinate::acceleration(model, &model.driven_hindfoot(&drive.sample(time)), angle, speed))
+            }
+        };
+        let powers = dissipated_powers(model, &self.contact, speed);
+        let sample = drive.sample(time + tau);
+        let frame = model.driven_hindfoot(&sample);
+        let (angle, speed) = (angle + tau * speed + 0.5 * tau * tau * acceleration, speed + tau * acceleration);
+        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed), sample };
+        let mut contact = ContactResult::default();
+        minimal_coordinate::evaluate_contact(model, &frame, &state, &mut contact);
+        let d = &self.dissipation;
+        let dissipation = Dissipation { contact: d.contact + tau * powers[0], friction: d.friction + tau * powers[1], mtp: d.mtp + tau * powers[2] };
+        minimal_coordinate::outputs(model, &state, &contact, dissipation)
+    }
+
     /// Re-attaches the toes to the driven bodies of `drive` at the current time: the driven
     /// entities from the drive, the toes at their current MTP angle and speed, accelerations
-    /// and multipliers from the index-1 equations. For a host that moves the driven bodies
+    /// (and multipliers) from the equations of motion. For a host that moves the driven bodies
     /// differently from the drive of the last step.
     pub fn reattach(&mut self, drive: &impl Drive) -> Result<(), DynamicsError> {
         let model = &self.model;
-        let (angle, speed) = (model.spring.angle(&self.state.q), model.spring.angular_speed(&self.state.q, &self.state.qd));
-        let sample = drive.sample(self.state.time);
-        if !sample.is_finite() {
-            return Err(DynamicsError::new(format!("drive sample at t = {} is not finite: {sample:?}", self.state.time)));
-        }
-        let mut state = model.initial_state(self.state.time, &sample, angle, speed);
-        self.integrator.initialize(&model.system, &mut ChainForcing { model, drive, scratch: &mut self.scratch }, &mut state)?;
-        self.state = state;
+        let (time, angle, speed) = match &self.coordinates {
+            Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd)),
+            Coordinates::Minimal(s) => (s.time, s.angle, s.speed),
+        };
+        self.coordinates = attached(model, &mut self.integrator, drive, time, angle, speed, &mut self.contact)?;
+        evaluate_contact(model, &self.coordinates, &mut self.contact);
         Ok(())
     }
 
     pub fn snapshot(&self) -> DynamicsSnapshot {
-        DynamicsSnapshot { state: self.state.clone(), step: self.integrator.step, dissipation: self.dissipation, powers: self.powers }
+        DynamicsSnapshot { coordinates: self.coordinates.clone(), step: self.integrator.step, dissipation: self.dissipation, powers: self.powers }
     }
 
     pub fn restore(&mut self, snapshot: &DynamicsSnapshot) -> Result<(), DynamicsError> {
-        let (n, m) = (self.model.system.coordinate_count(), self.model.system.constraints.len());
-        let s = &snapshot.state;
-        if s.q.len() != n || s.qd.len() != n || s.qdd.len() != n || s.multipliers.len() != m {
-            return Err(DynamicsError::new("dynamics state does not fit this model (coordinate or constraint count)"));
+        match (&snapshot.coordinates, self.model.parameters.formulation) {
+            (Coordinates::Natural(s), Formulation::Natural) => {
+                let (n, m) = (self.model.system.coordinate_count(), self.model.system.constraints.len());
+                if s.q.len() != n || s.qd.len() != n || s.qdd.len() != n || s.multipliers.len() != m {
+                    return Err(DynamicsError::new("dynamics state does not fit this model (coordinate or constraint count)"));
+                }
+                if !s.q.iter().chain(s.qd.iter()).all(|x| x.is_finite()) {
+                    return Err(DynamicsError::new("dynamics state holds a non-finite coordinate"));
+                }
+            }
+            (Coordinates::Minimal(s), Formulation::Minimal) => {
+                if !([s.angle, s.speed, s.acceleration].iter().all(|x| x.is_finite()) && s.sample.is_finite()) {
+                    return Err(DynamicsError::new("dynamics state holds a non-finite MTP angle, speed, acceleration or drive value"));
+                }
+                let norm = s.sample.shank_orientation.quaternion().norm();
+                if (norm - 1.0).abs() > 1e-9 {
+                    return Err(DynamicsError::new(format!("dynamics state: the shank orientation has norm {norm}, not 1")));
+                }
+            }
+            (_, formulation) => return Err(DynamicsError::new(format!("dynamics state is of the other formulation than this model's ({formulation:?})"))),
         }
-        if !(snapshot.step > 0.0) || !s.time.is_finite() || s.q.iter().chain(s.qd.iter()).any(|x| !x.is_finite()) {
-            return Err(DynamicsError::new("dynamics state holds a non-finite value or a step <= 0"));
+        if !(snapshot.step > 0.0) || !snapshot.coordinates.time().is_finite() {
+            return Err(DynamicsError::new("dynamics state holds a non-finite time or a step <= 0"));
         }
-        self.state = s.clone();
+        self.coordinates = snapshot.coordinates.clone();
         self.integrator.step = snapshot.step;
         self.dissipation = snapshot.dissipation;
         self.powers = snapshot.powers;
+        evaluate_contact(&self.model, &self.coordinates, &mut self.contact);
         Ok(())
     }
 }

@@ -280,33 +280,52 @@ impl Integrator {
     /// One accepted step from `state`, of at most `t_end − state.time` (lands on `t_end`
     /// exactly). Returns the step taken.
     pub fn advance_step(&mut self, system: &MultibodySystem, forcing: &mut impl Forcing, state: &mut State, t_end: f64) -> Result<f64, DynamicsError> {
-        let remaining = t_end - state.time;
+        let current: &State = state;
+        match self.control_step(current.time, t_end, |integrator, h, t1| integrator.try_step(system, forcing, current, h, t1))? {
+            Some((next, h)) => {
+                *state = next;
+                Ok(h)
+            }
+            None => Ok(0.0),
+        }
+    }
+
+    /// The step-size control shared by the formulations: tries steps from `time` with
+    /// `try_step(self, h, t1)` (None: rejected; Some: the new state and its error ratio),
+    /// halving on rejection, adapting on acceptance, landing on `t_end` exactly. Returns the
+    /// accepted state and its step, None if `time` is already at `t_end`.
+    pub fn control_step<S>(
+        &mut self,
+        time: f64,
+        t_end: f64,
+        mut try_step: impl FnMut(&mut Self, f64, f64) -> Result<Option<(S, f64)>, DynamicsError>,
+    ) -> Result<Option<(S, f64)>, DynamicsError> {
+        let remaining = t_end - time;
         if !(remaining > 0.0) {
-            return Ok(0.0);
+            return Ok(None);
         }
         loop {
             let step = self.step.min(self.settings.max_step);
             // Land on t_end; no sliver of a step right before it.
             let last = step >= remaining * 0.99;
             let h = if last { remaining } else { step };
-            match self.try_step(system, forcing, state, h, if last { t_end } else { state.time + h })? {
+            match try_step(self, h, if last { t_end } else { time + h })? {
                 Some((next, error)) => {
                     self.statistics.steps += 1;
-                    *state = next;
                     let factor = if error > 0.0 { (0.9 * error.powf(-1.0 / 3.0)).clamp(0.2, 2.0) } else { 2.0 };
                     // A landing step shorter than the step size says nothing about a longer one.
                     if !(last && h < step && h * factor >= step) {
                         self.step = (h * factor).min(self.settings.max_step);
                     }
-                    return Ok(h);
+                    return Ok(Some((next, h)));
                 }
                 None => {
                     self.statistics.rejected += 1;
                     self.step = h * 0.5;
                     if self.step < self.settings.min_step {
                         return Err(DynamicsError::new(format!(
-                            "step size fell below {:e} s at t = {} (Newton failure or error estimate above tolerance)",
-                            self.settings.min_step, state.time
+                            "step size fell below {:e} s at t = {time} (Newton failure or error estimate above tolerance)",
+                            self.settings.min_step
                         )));
                     }
                 }

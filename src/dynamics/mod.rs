@@ -10,6 +10,7 @@
 //! - [`torsional_spring`]: the MTP spring–damper as generalised forces;
 //! - [`system`]: entities, bodies, prescribed (driven) entities, the driver's reaction;
 //! - [`integrator`]: index-3 augmented Lagrangian, trapezoidal rule, projections, step control;
+//! - [`minimal_coordinate`]: the same chain in its one free coordinate, the MTP angle (fast);
 //! - [`foot`]: the foot chain: geometry, driving from the knee/shank/ankle inputs, contact.
 //!
 //! Plain Rust, no FFI.
@@ -19,13 +20,14 @@ pub mod drive;
 pub mod constraint;
 pub mod foot;
 pub mod integrator;
+pub mod minimal_coordinate;
 pub mod natural_coordinates;
 pub mod presets;
 pub mod system;
 pub mod torsional_spring;
 
-pub use drive::{unit_quaternion, Drive, DriveSample, Extrapolated, Hermite};
-pub use foot::{ChainGeometry, FootDynamics, FootModel, FootOutputs, FootParameters, MtpJoint, SegmentInertia};
+pub use drive::{unit_quaternion, Drive, DriveSample, Extrapolated, Hermite, Trajectory};
+pub use foot::{ChainGeometry, Coordinates, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, MtpJoint, SegmentInertia};
 pub use integrator::{Integrator, IntegratorSettings, State, Statistics};
 
 /// A bad parameter or a failed integration, with a message naming what and why.

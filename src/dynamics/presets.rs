@@ -19,7 +19,7 @@
 //!   not printed (see [`paper_contact`] and [`PAPER_MTP`]).
 use nalgebra::Matrix3;
 
-use super::foot::{ChainGeometry, FootModel, FootParameters, MtpJoint, SegmentInertia};
+use super::foot::{ChainGeometry, FootModel, FootParameters, Formulation, MtpJoint, SegmentInertia};
 use super::{DynamicsError, IntegratorSettings};
 use crate::contact::{presets::sphere_preset, ContactModel, Floor, FrictionLaw, NormalLaw, Sphere, UpAxis, Vec3};
 
@@ -90,7 +90,7 @@ pub fn paper_model(foot: FootType, floor_height: f64) -> Result<FootModel, Dynam
     let floor = Floor { height: floor_height, up: UpAxis::Y, belt_velocity: Vec3::zeros() };
     let contact = ContactModel::new(foot.spheres(), normal, friction, floor, 20.0).map_err(|e| DynamicsError::new(e.to_string()))?;
     let (shank, hindfoot, toes) = paper_segments();
-    let parameters = FootParameters { geometry: ChainGeometry::bundled_subject(), shank, hindfoot, toes, mtp: PAPER_MTP, gravity: 9.81, integrator: IntegratorSettings::default() };
+    let parameters = FootParameters { geometry: ChainGeometry::bundled_subject(), shank, hindfoot, toes, mtp: PAPER_MTP, gravity: 9.81, integrator: IntegratorSettings::default(), formulation: Formulation::default() };
     FootModel::new(parameters, contact)
 }
 

@@ -7,7 +7,7 @@ use nalgebra::{DVector, Matrix3, Unit};
 
 use super::body::Body;
 use super::drive::{DriveSample, Extrapolated, Hermite};
-use super::foot::{add_contact_forces, ChainGeometry, FootDynamics, FootModel, FootParameters, MtpJoint, SegmentInertia};
+use super::foot::{add_contact_forces, ChainGeometry, FootDynamics, FootModel, FootParameters, Formulation, MtpJoint, SegmentInertia};
 use super::integrator::{Integrator, IntegratorSettings, State};
 use super::natural_coordinates::{Element, EntityKind};
 use super::system::{Forcing, SystemBuilder};
@@ -23,10 +23,13 @@ fn bundled_inertias() -> (SegmentInertia, SegmentInertia, SegmentInertia) {
     (shank, calcn.combined(&talus), toes)
 }
 
-fn parameters(mtp: MtpJoint, integrator: IntegratorSettings) -> FootParameters {
+fn parameters(mtp: MtpJoint, integrator: IntegratorSettings, formulation: Formulation) -> FootParameters {
     let (shank, hindfoot, toes) = bundled_inertias();
-    FootParameters { geometry: ChainGeometry::bundled_subject(), shank, hindfoot, toes, mtp, gravity: 9.81, integrator }
+    FootParameters { geometry: ChainGeometry::bundled_subject(), shank, hindfoot, toes, mtp, gravity: 9.81, integrator, formulation }
 }
+
+/// Both formulations: every check of the dynamics runs on each.
+const FORMULATIONS: [Formulation; 2] = [Formulation::Minimal, Formulation::Natural];
 
 fn floor(height: f64) -> Floor {
     Floor { height, up: UpAxis::Y, belt_velocity: Vec3::zeros() }
@@ -92,9 +95,9 @@ fn still(knee: Vec3, ankle_angle: f64) -> Extrapolated {
     Extrapolated { start: 0.0, sample: DriveSample::new(knee, Vec3::zeros(), Quaternion::identity(), Vec3::zeros(), ankle_angle, 0.0) }
 }
 
-fn far_floor_model(mtp: MtpJoint, settings: IntegratorSettings) -> FootModel {
+fn far_floor_model(mtp: MtpJoint, settings: IntegratorSettings, formulation: Formulation) -> FootModel {
     let contact = ContactModel::new(crate::contact::sphere_preset("foot-model-paper-9").unwrap(), NormalLaw::HuntCrossley { stiffness: 1e6, exponent: 1.5, damping: 0.0 }, no_friction(), floor(-10.0), 1.0).unwrap();
-    FootModel::new(parameters(mtp, settings), contact).unwrap()
+    FootModel::new(parameters(mtp, settings, formulation), contact).unwrap()
 }
 
 /// The toes as a 1-DOF pendulum about the fixed MTP axis (ground z here), RK4 with a small
@@ -132,7 +135,8 @@ fn free_toes_pendulum_matches_a_minimal_coordinate_integration() {
     // a weak spring and no damping: the toes swing ±0.6 rad about the MTP under gravity.
     let mtp = MtpJoint { stiffness: 0.2, damping: 0.0, neutral_angle: 0.1 };
     let settings = IntegratorSettings { max_step: 5e-5, tolerance: f64::INFINITY, ..Default::default() };
-    let model = far_floor_model(mtp, settings);
+    for formulation in FORMULATIONS {
+    let model = far_floor_model(mtp, settings, formulation);
     let drive = still(Vec3::new(0.0, 0.5, 0.0), 0.0);
     let (theta0, omega0) = (0.6, -1.0);
     let mut foot = FootDynamics::new(model, 0.0, &drive, theta0, omega0).unwrap();
@@ -156,16 +160,17 @@ fn free_toes_pendulum_matches_a_minimal_coordinate_integration() {
     // The swing is real: amplitude well above the tolerance.
     let amplitude = reference.iter().map(|x| x.1).fold(f64::NEG_INFINITY, f64::max) - reference.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
     assert!(amplitude > 0.5, "amplitude {amplitude}");
-    assert!(max_error < 1e-6, "MTP angle error {max_error:e} rad");
+    assert!(max_error < 1e-6, "{formulation:?}: MTP angle error {max_error:e} rad");
     // Energy relative to the energy exchanged (the peak kinetic energy).
-    assert!(max_energy_change < 1e-6 * max_kinetic, "energy change {max_energy_change:e} J of {max_kinetic:e} J");
-    assert!(max_residual < 1e-9, "constraint residual {max_residual:e} m");
+    assert!(max_energy_change < 1e-6 * max_kinetic, "{formulation:?}: energy change {max_energy_change:e} J of {max_kinetic:e} J");
+    assert!(max_residual < 1e-9, "{formulation:?}: constraint residual {max_residual:e} m");
     // The knee carries the weight of the chain at rest... plus the toes' swing: check the
     // vertical force against the total weight to the accuracy of the toes' inertial force.
     let (shank, hindfoot, toes) = bundled_inertias();
     let weight = 9.81 * (shank.mass + hindfoot.mass + toes.mass);
     let fy = foot.outputs().knee_force.y;
     assert!((fy + weight).abs() < 0.1 * 9.81 * toes.mass * 10.0, "knee force {fy} vs weight {weight}");
+    }
 }
 
 #[test]
@@ -173,7 +178,8 @@ fn damped_toes_settle_at_the_static_equilibrium() {
     // With damping the toes come to rest where the spring balances gravity; the knee then
     // carries exactly the weight of the chain (no contact) and the moment of it about the knee.
     let mtp = MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 };
-    let model = far_floor_model(mtp, IntegratorSettings::default());
+    for formulation in FORMULATIONS {
+    let model = far_floor_model(mtp, IntegratorSettings::default(), formulation);
     let drive = still(Vec3::new(0.0, 0.5, 0.0), 0.2);
     let mut foot = FootDynamics::new(model, 0.0, &drive, 0.3, 0.0).unwrap();
     foot.advance(&drive, 4.0).unwrap();
@@ -182,7 +188,8 @@ fn damped_toes_settle_at_the_static_equilibrium() {
     assert!(o.mtp_speed.abs() < 1e-6, "still moving: {}", o.mtp_speed);
     let (shank, hindfoot, toes) = bundled_inertias();
     // Equilibrium: spring moment = gravity moment of the toes about the MTP axis.
-    let q = &foot.state().q;
+    let state = foot.state();
+    let q = &state.q;
     let e = &foot.model.entities;
     let (m_point, m_axis) = (e.mtp.get(q), e.mtp_axis.get(q));
     let com_toes = o.toes.position + o.toes.orientation * toes.com;
@@ -196,7 +203,8 @@ fn damped_toes_settle_at_the_static_equilibrium() {
     let moment: Vec3 = parts.iter().map(|(x, f)| (x - knee).cross(f)).sum();
     // To the accelerations' noise at the Newton tolerance (~1e-5 m/s² on the toes).
     assert!((o.knee_force - total).norm() < 1e-4, "{} vs {}", o.knee_force, total);
-    assert!((o.knee_moment - moment).norm() < 1e-5, "{} vs {}", o.knee_moment, moment);
+    assert!((o.knee_moment - moment).norm() < 1e-5, "{formulation:?}: {} vs {}", o.knee_moment, moment);
+    }
 }
 
 /// A free hindfoot and toes (no shank, nothing prescribed) on the MTP spring, with contact.
@@ -339,13 +347,17 @@ fn trial_sample(shank: &HashMap<String, Vec<f64>>, k: usize) -> DriveSample {
 fn the_chain_rebuilds_the_trials_hindfoot_and_toes() {
     let shank = read_csv("shank_right.csv");
     let foot = read_csv("foot_kinematics_right.csv");
-    let model = far_floor_model(MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 }, IntegratorSettings::default());
+    let model = far_floor_model(MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 }, IntegratorSettings::default(), Formulation::Natural);
     let (mut position, mut angle, mut velocity, mut omega) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
     for k in 0..shank["time"].len() {
         let s = trial_sample(&shank, k);
-        let state = model.initial_state(shank["time"][k], &s, shank["mtp_angle"][k], shank["mtp_speed"][k]);
-        let kin = model.foot_kinematics(&state.q, &state.qd);
-        for (segment, prefix) in [(&kin.hindfoot, "calcn_"), (&kin.toes, "toes_")] {
+        let (mtp_angle, mtp_speed) = (shank["mtp_angle"][k], shank["mtp_speed"][k]);
+        let state = model.initial_state(shank["time"][k], &s, mtp_angle, mtp_speed);
+        let natural = model.foot_kinematics(&state.q, &state.qd);
+        // The minimal coordinate's own kinematics of the same chain.
+        let frame = model.driven_hindfoot(&s);
+        let minimal = [frame.hindfoot, model.toes_equation.toes_kinematics(&frame, mtp_angle, mtp_speed)];
+        for (segment, prefix) in [(&natural.hindfoot, "calcn_"), (&natural.toes, "toes_"), (&minimal[0], "calcn_"), (&minimal[1], "toes_")] {
             let c = |n: &str| foot[&format!("{prefix}{n}")][k];
             let p = Vec3::new(c("px"), c("py"), c("pz"));
             let q = Quaternion::from_quaternion(nalgebra::Quaternion::new(c("qw"), c("qx"), c("qy"), c("qz")));
@@ -360,9 +372,19 @@ fn the_chain_rebuilds_the_trials_hindfoot_and_toes() {
     assert!(velocity < 1e-5 && omega < 1e-5, "velocity {velocity:e} m/s, angular velocity {omega:e} rad/s");
 }
 
-/// One stance of the trial through the dynamics (paper spheres, Hunt–Crossley, friction),
-/// returning the vertical GRF at every sample.
-fn stance_vertical_grf(settings: IntegratorSettings, first: usize, last: usize) -> (Vec<f64>, u64) {
+/// One stance of the trial through the dynamics (paper spheres, Hunt–Crossley, friction).
+struct Stance {
+    /// At every sample: vertical GRF, the toes' share of it, MTP angle.
+    fy: Vec<f64>,
+    toes_fy: Vec<f64>,
+    mtp_angle: Vec<f64>,
+    /// Knee load (force, moment) and kinetic energy.
+    knee: Vec<(Vec3, Vec3)>,
+    kinetic: Vec<f64>,
+    steps: u64,
+}
+
+fn stance(settings: IntegratorSettings, formulation: Formulation, first: usize, last: usize) -> Stance {
     let shank = read_csv("shank_right.csv");
     let contact = ContactModel::new(
         crate::contact::sphere_preset("foot-model-paper-9").unwrap(),
@@ -372,16 +394,32 @@ fn stance_vertical_grf(settings: IntegratorSettings, first: usize, last: usize) 
         1.0,
     )
     .unwrap();
-    let model = FootModel::new(parameters(MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 }, settings), contact).unwrap();
+    let model = FootModel::new(parameters(MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 }, settings, formulation), contact).unwrap();
     let time = &shank["time"];
     let segment = |k: usize| Hermite { start: time[k], end: time[k + 1], a: trial_sample(&shank, k), b: trial_sample(&shank, k + 1) };
     let mut foot = FootDynamics::new(model, time[first], &segment(first), shank["mtp_angle"][first], shank["mtp_speed"][first]).unwrap();
-    let mut fy = vec![foot.outputs().contact.ground.force.y];
-    for k in first..last {
-        foot.advance(&segment(k), time[k + 1]).unwrap();
-        fy.push(foot.outputs().contact.ground.force.y);
+    let mut stance = Stance { fy: vec![], toes_fy: vec![], mtp_angle: vec![], knee: vec![], kinetic: vec![], steps: 0 };
+    for k in first..=last {
+        if k > first {
+            foot.advance(&segment(k - 1), time[k]).unwrap();
+        }
+        let o = foot.outputs();
+        stance.fy.push(o.contact.ground.force.y);
+        stance.toes_fy.push(o.contact.toes.force.y);
+        stance.mtp_angle.push(o.mtp_angle);
+        stance.knee.push((o.knee_force, o.knee_moment));
+        stance.kinetic.push(o.kinetic_energy);
     }
-    (fy, foot.integrator.statistics.steps)
+    stance.steps = foot.integrator.statistics.steps;
+    stance
+}
+
+fn largest(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |a, &b| a.max(b.abs()))
+}
+
+fn rms_difference(a: &[f64], b: &[f64]) -> f64 {
+    (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
 }
 
 #[test]
@@ -389,22 +427,61 @@ fn halving_the_step_changes_the_vertical_grf_by_less_than_half_a_percent() {
     // Stance 1 of the trial (0.267–1.0235 s: samples 134..1647).
     let (first, last) = (134, 1647);
     let fixed = |h: f64| IntegratorSettings { max_step: h, tolerance: f64::INFINITY, ..Default::default() };
-    let (coarse, _) = stance_vertical_grf(fixed(5e-4), first, last);
-    let (fine, _) = stance_vertical_grf(fixed(2.5e-4), first, last);
-    let peak = fine.iter().fold(0.0_f64, |a, &b| a.max(b));
-    let rms = (coarse.iter().zip(&fine).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / fine.len() as f64).sqrt();
-    assert!(peak > 300.0, "peak {peak}");
-    assert!(rms < 0.005 * peak, "RMS change {rms} N of peak {peak} N");
-    // The adaptive default is as accurate.
-    let (adaptive, steps) = stance_vertical_grf(IntegratorSettings::default(), first, last);
-    let rms = (adaptive.iter().zip(&fine).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / fine.len() as f64).sqrt();
-    assert!(rms < 0.005 * peak, "adaptive: RMS change {rms} N of peak {peak} N ({steps} steps)");
+    for formulation in FORMULATIONS {
+        let coarse = stance(fixed(5e-4), formulation, first, last);
+        let fine = stance(fixed(2.5e-4), formulation, first, last);
+        let peak = largest(&fine.fy);
+        let rms = rms_difference(&coarse.fy, &fine.fy);
+        assert!(peak > 300.0, "peak {peak}");
+        assert!(rms < 0.005 * peak, "{formulation:?}: RMS change {rms} N of peak {peak} N");
+        // The adaptive default is as accurate.
+        let adaptive = stance(IntegratorSettings::default(), formulation, first, last);
+        let rms = rms_difference(&adaptive.fy, &fine.fy);
+        assert!(rms < 0.005 * peak, "{formulation:?} adaptive: RMS change {rms} N of peak {peak} N ({} steps)", adaptive.steps);
+    }
+}
+
+#[test]
+fn the_minimal_and_natural_formulations_agree() {
+    // Two independent derivations of the chain's dynamics (the scalar Newton–Euler equation
+    // of the toes about the moving MTP axis; the natural coordinates' constant mass matrix
+    // and constraints), integrated by the same rule: over a stance of the trial, with the
+    // toes loaded by the floor, they converge to the same motion as the step shrinks.
+    let (first, last) = (134, 1647);
+    let fixed = IntegratorSettings { max_step: 1.25e-4, tolerance: f64::INFINITY, ..Default::default() };
+    let minimal = stance(fixed, Formulation::Minimal, first, last);
+    let natural = stance(fixed, Formulation::Natural, first, last);
+    let difference = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    // The toes really are loaded and really move.
+    let (toes_peak, swing) = (largest(&natural.toes_fy), largest(&natural.mtp_angle));
+    assert!(toes_peak > 100.0 && swing > 0.2, "toes load {toes_peak} N, MTP angle up to {swing} rad");
+    let toes = difference(&minimal.toes_fy, &natural.toes_fy);
+    let angle = difference(&minimal.mtp_angle, &natural.mtp_angle);
+    println!("toes vertical force: peak {toes_peak:.1} N, largest difference {toes:e} N; MTP angle: up to {swing:.3} rad, largest difference {angle:e} rad");
+    assert!(toes < 1e-5 * toes_peak, "toes vertical force differs by up to {toes} N of {toes_peak} N");
+    assert!(angle < 2e-6, "MTP angle differs by up to {angle:e} rad");
+    // The outputs of each formulation's own derivation: the knee load (Newton–Euler of the
+    // chain vs the natural coordinates' driver reaction) and the kinetic energy (rigid-body
+    // sum vs ½ q̇ᵀ M q̇).
+    let norms = |s: &Stance, k: usize| s.knee.iter().map(|x| if k == 0 { x.0 } else { x.1 }).collect::<Vec<_>>();
+    for (k, what) in [(0, "knee force"), (1, "knee moment")] {
+        let (a, b) = (norms(&minimal, k), norms(&natural, k));
+        let peak = b.iter().fold(0.0_f64, |m, v| m.max(v.norm()));
+        let diff = a.iter().zip(&b).fold(0.0_f64, |m, (x, y)| m.max((x - y).norm()));
+        println!("{what}: peak {peak:.2}, largest difference {diff:e}");
+        assert!(diff < 2e-6 * peak, "{what} differs by up to {diff} of {peak}");
+    }
+    let peak = largest(&natural.kinetic);
+    let diff = difference(&minimal.kinetic, &natural.kinetic);
+    println!("kinetic energy: peak {peak:.4} J, largest difference {diff:e} J");
+    assert!(diff < 1e-7 * peak, "kinetic energy differs by up to {diff} J of {peak} J");
 }
 
 #[test]
 fn snapshot_round_trip_continues_bit_identically() {
     let drive = still(Vec3::new(0.0, 0.5, 0.0), 0.1);
-    let model = far_floor_model(MtpJoint { stiffness: 5.0, damping: 0.1, neutral_angle: 0.0 }, IntegratorSettings::default());
+    for formulation in FORMULATIONS {
+    let model = far_floor_model(MtpJoint { stiffness: 5.0, damping: 0.1, neutral_angle: 0.0 }, IntegratorSettings::default(), formulation);
     let mut a = FootDynamics::new(model, 0.0, &drive, 0.4, 0.0).unwrap();
     a.advance(&drive, 0.05).unwrap();
     let values = a.snapshot().to_values();
@@ -416,4 +493,5 @@ fn snapshot_round_trip_continues_bit_identically() {
     assert_eq!(a.state(), b.state());
     assert_eq!(a.outputs(), b.outputs());
     assert!(super::foot::DynamicsSnapshot::from_values(&values[1..], n, m).is_err());
+    }
 }

@@ -27,9 +27,9 @@ use std::sync::OnceLock;
 use model_description::{Axis, Causality, DynamicsKey, Key, QuaternionPart, Segment, VariableType, Variability};
 
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
-use crate::dynamics::FootOutputs;
+use crate::dynamics::{DriveSample, FootOutputs};
 
-use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, output_real as dynamics_output, DynamicsMode};
+use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, non_finite_output, output_boolean, output_integer, output_real, Wrenches};
 use super::parameter_file::{resolve, ParameterFile};
@@ -261,7 +261,7 @@ impl Engine {
         })?;
         // --- issue 3: the chain starts from the inputs at the start time.
         if is_dynamics(&self.store) {
-            let sample = drive_sample(&self.store, |k| self.slope(k))?;
+            let sample = self.drive_sample()?;
             self.dynamics = Some(DynamicsMode::start(&self.store, foot_model(&self.store, model.clone())?, self.time, &sample)?);
         }
         self.model = Some(model);
@@ -412,6 +412,9 @@ impl Engine {
         for (&vr, &value) in vrs.iter().zip(values) {
             self.input_slopes[input_index(vr).expect("checked")] = value;
         }
+        // In the dynamics mode the slopes of the speeds are the driven accelerations, which
+        // the knee load at the current point depends on.
+        self.result_is_current = false;
         Ok(())
     }
 
@@ -469,7 +472,7 @@ impl Engine {
     /// The contact result for the current inputs and parameters (from the committed state).
     pub fn result(&mut self) -> Result<&ContactResult, EngineError> {
         if !self.result_is_current && self.dynamics.is_some() {
-            let sample = drive_sample(&self.store, |k| self.slope(k))?;
+            let sample = self.drive_sample()?;
             let outputs = self.dynamics.as_ref().expect("checked").outputs_for(&sample)?;
             self.check_finite(&outputs.contact)?;
             self.result = outputs.contact;
@@ -582,11 +585,11 @@ impl Engine {
                 )));
             }
         }
-        if self.dynamics.is_some() {
-            return Err(EngineError::new("output derivatives are not provided in mode = dynamics (the outputs come from an integration, not from a function of the inputs)"));
-        }
         // No derivative where the output itself is undefined (a zero quaternion, an overflow).
         self.result()?;
+        if self.dynamics.is_some() {
+            return self.dynamics_output_derivatives(vrs, values);
+        }
         let model = self.model.as_ref().expect("built by result");
         let moving = self.moves_within_step(model);
         let (mut ahead, mut behind) = (ContactResult::default(), ContactResult::default());
@@ -599,7 +602,8 @@ impl Engine {
         let mut derivatives = Vec::with_capacity(vrs.len());
         for &vr in vrs {
             let v = variable(vr)?;
-            let d = if !moving || v.variability == Variability::Discrete || matches!(v.key, Key::Dynamics(_)) {
+            // Step means are constant over a communication step: their rate is 0.
+            let d = if !moving || v.variability == Variability::Discrete || matches!(v.key, Key::Dynamics(_)) || is_step_mean(v.key) {
                 0.0
             } else {
                 (output_real(v.key, &ahead) - output_real(v.key, &behind)) / (2.0 * OUTPUT_DERIVATIVE_STEP)
@@ -702,23 +706,56 @@ impl Engine {
     }
 
     // --- issue 3: forward dynamics
-    /// The slope (input derivative) of an input, 0 where held.
-    fn slope(&self, key: Key) -> f64 {
-        input_index(model_description::value_reference_of(key)).map_or(0.0, |i| self.input_slopes[i])
+    /// The driving inputs of the dynamics mode (the last [`DRIVE_INPUTS`] inputs) as a sample.
+    pub(super) fn drive_sample(&self) -> Result<DriveSample, EngineError> {
+        let first = INPUT_COUNT - DRIVE_INPUTS;
+        let values = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
+        let slopes = std::array::from_fn(|i| self.input_slopes[first + i]);
+        drive_sample(&values, &slopes)
+    }
+
+    /// Output derivatives of the dynamics mode: central differences ±[`OUTPUT_DERIVATIVE_STEP`]
+    /// along the motion (the driven bodies along the inputs' speeds and slopes, the toes along
+    /// their own rates; see [`crate::dynamics::FootDynamics::outputs_ahead`]).
+    fn dynamics_output_derivatives(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), EngineError> {
+        let sample = self.drive_sample()?;
+        let [behind, ahead] = self.dynamics.as_ref().expect("dynamics mode").outputs_around(&sample, OUTPUT_DERIVATIVE_STEP)?;
+        self.check_finite(&ahead.contact)?;
+        self.check_finite(&behind.contact)?;
+        let mut derivatives = Vec::with_capacity(vrs.len());
+        for &vr in vrs {
+            let v = variable(vr)?;
+            let value = |o: &FootOutputs| match v.key {
+                Key::Dynamics(key) => dynamics_output(key, o),
+                key => output_real(key, &o.contact),
+            };
+            let d = if v.variability == Variability::Discrete || is_step_mean(v.key) { 0.0 } else { (value(&ahead) - value(&behind)) / (2.0 * OUTPUT_DERIVATIVE_STEP) };
+            if !d.is_finite() {
+                return Err(EngineError::new(format!("the derivative of {} overflows ({d}) for these inputs and slopes", v.name)));
+            }
+            derivatives.push(d);
+        }
+        values.copy_from_slice(&derivatives);
+        Ok(())
     }
 
     /// A step of the dynamics mode (see `dynamics_mode`): the chain integrated from the inputs
     /// at `current`; a step that fails changes nothing.
     fn dynamics_step(&mut self, current: f64, step: f64, end_inputs: Option<[f64; INPUT_COUNT]>) -> Result<(), EngineError> {
-        let sample = drive_sample(&self.store, |k| self.slope(k))?;
-        let mut dynamics = self.dynamics.clone().expect("dynamics mode");
-        let mean = dynamics.step(current, &sample, step)?;
-        let outputs = dynamics.foot.outputs();
-        self.check_finite(&outputs.contact)?;
+        let sample = self.drive_sample()?;
+        let dynamics = self.dynamics.as_mut().expect("dynamics mode");
+        let undo = dynamics.undo_point();
+        let stepped = dynamics.step(current, &sample, step).map(|mean| (mean, dynamics.foot.outputs()));
+        let (mean, outputs) = match stepped.and_then(|(mean, outputs)| self.check_finite(&outputs.contact).map(|()| (mean, outputs))) {
+            Ok(x) => x,
+            Err(e) => {
+                self.dynamics.as_mut().expect("dynamics mode").undo(undo);
+                return Err(e);
+            }
+        };
         self.result = outputs.contact;
         self.step_mean = Some(mean);
         self.dynamics_outputs = Some(outputs);
-        self.dynamics = Some(dynamics);
         self.contact_events.clear();
         self.finish_step(current, step, end_inputs);
         Ok(())
@@ -889,9 +926,10 @@ mod tests {
         e.set_reals(&[y], &[-depth]).unwrap();
         assert_eq!(e.get_real(mean).unwrap(), k * depth, "before the first step: the current value");
         e.set_input_derivatives(&[y], &[1], &[-sink]).unwrap();
-        let mut rate = [0.0];
-        e.output_derivatives(&[fy], &[1], &mut rate).unwrap();
+        let mut rate = [0.0; 2];
+        e.output_derivatives(&[fy, mean], &[1, 1], &mut rate).unwrap();
         assert!((rate[0] - k * sink).abs() < 1e-6 * k * sink, "dF/dt = k v: {} vs {}", rate[0], k * sink);
+        assert_eq!(rate[1], 0.0, "a step mean is constant over its step");
         e.do_step(0.0, h).unwrap();
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12 * b;
         assert!(close(e.get_real(fy).unwrap(), k * (depth + sink * h)), "end of step: {}", e.get_real(fy).unwrap());

@@ -16,13 +16,15 @@ use nalgebra::Matrix3;
 
 use crate::contact::{ContactModel, SegmentKinematics, Vec3};
 use crate::dynamics::foot::DynamicsSnapshot;
-use crate::dynamics::{unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, IntegratorSettings, MtpJoint, SegmentInertia};
+use crate::dynamics::{unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia, Statistics};
 
 use super::outputs::Wrenches;
 use super::{EngineError, VariableStore};
 
 /// `mode` = dynamics.
 pub const DYNAMICS: i32 = 2;
+/// `dynamics.formulation` = natural.
+const NATURAL: i32 = 2;
 
 pub fn is_dynamics(store: &VariableStore) -> bool {
     store.integer(Key::Mode) == DYNAMICS
@@ -87,23 +89,33 @@ pub fn foot_model(store: &VariableStore, contact: ContactModel) -> Result<FootMo
             tolerance: value(store, DynamicsKey::Tolerance),
             ..IntegratorSettings::default()
         },
+        formulation: if store.integer(Key::Dynamics(DynamicsKey::Formulation)) == NATURAL { Formulation::Natural } else { Formulation::Minimal },
     };
     FootModel::new(parameters, contact).map_err(|e| EngineError::new(format!("mode = dynamics: {}", e.message)))
 }
 
-/// The driving inputs, with accelerations from the slopes of the speed inputs (`slope`).
-pub fn drive_sample(store: &VariableStore, slope: impl Fn(Key) -> f64) -> Result<DriveSample, EngineError> {
-    let slopes = |key: fn(Axis) -> DynamicsKey| Vec3::from(Axis::ALL.map(|a| slope(Key::Dynamics(key(a)))));
+/// Number of driving inputs: knee position and velocity, shank orientation (w, x, y, z) and
+/// angular velocity, ankle angle and speed (the table's order).
+pub const DRIVE_INPUTS: usize = 15;
+
+/// The driving inputs `values` (in [`DRIVE_INPUTS`] order), with accelerations from the
+/// slopes (input derivatives) of the speed inputs.
+pub fn drive_sample(values: &[f64; DRIVE_INPUTS], slopes: &[f64; DRIVE_INPUTS]) -> Result<DriveSample, EngineError> {
+    let v = |k: usize| Vec3::new(values[k], values[k + 1], values[k + 2]);
+    let a = |k: usize| Vec3::new(slopes[k], slopes[k + 1], slopes[k + 2]);
+    let [w, x, y, z] = [values[6], values[7], values[8], values[9]];
+    let shank_orientation = unit_quaternion(w, x, y, z)
+        .ok_or_else(|| EngineError::new(format!("shank.orientation = ({w}, {x}, {y}, {z}) has zero norm: a unit quaternion (w, x, y, z) is required")))?;
     Ok(DriveSample {
-        knee_position: vector(store, DynamicsKey::KneePosition),
-        knee_velocity: vector(store, DynamicsKey::KneeVelocity),
-        knee_acceleration: slopes(DynamicsKey::KneeVelocity),
-        shank_orientation: quaternion(store, "shank.orientation", DynamicsKey::ShankOrientation)?,
-        shank_angular_velocity: vector(store, DynamicsKey::ShankAngularVelocity),
-        shank_angular_acceleration: slopes(DynamicsKey::ShankAngularVelocity),
-        ankle_angle: value(store, DynamicsKey::AnkleAngle),
-        ankle_speed: value(store, DynamicsKey::AnkleSpeed),
-        ankle_acceleration: slope(Key::Dynamics(DynamicsKey::AnkleSpeed)),
+        knee_position: v(0),
+        knee_velocity: v(3),
+        knee_acceleration: a(3),
+        shank_orientation,
+        shank_angular_velocity: v(10),
+        shank_angular_acceleration: a(10),
+        ankle_angle: values[13],
+        ankle_speed: values[14],
+        ankle_acceleration: slopes[14],
     })
 }
 
@@ -130,7 +142,7 @@ impl DynamicsMode {
         let (n, m) = (model.system.coordinate_count(), model.system.constraints.len());
         let snapshot = DynamicsSnapshot::from_values(values, n, m).map_err(engine_error)?;
         let sample = DriveSample::new(Vec3::zeros(), Vec3::zeros(), crate::contact::Quaternion::identity(), Vec3::zeros(), 0.0, 0.0);
-        let mut mode = DynamicsMode::start(store, model, snapshot.state.time, &sample)?;
+        let mut mode = DynamicsMode::start(store, model, snapshot.coordinates.time(), &sample)?;
         mode.foot.restore(&snapshot).map_err(engine_error)?;
         Ok(mode)
     }
@@ -139,12 +151,22 @@ impl DynamicsMode {
         self.foot.snapshot().to_values()
     }
 
+    /// What a step changes, for undoing a step that failed.
+    pub fn undo_point(&self) -> (DynamicsSnapshot, Statistics) {
+        (self.foot.snapshot(), self.foot.integrator.statistics)
+    }
+
+    pub fn undo(&mut self, (snapshot, statistics): (DynamicsSnapshot, Statistics)) {
+        self.foot.restore(&snapshot).expect("a snapshot of this instance's own model restores");
+        self.foot.integrator.statistics = statistics;
+    }
+
     /// The step from `start` (the current point) by `step` under the inputs `sample` there.
     /// Returns the mean wrenches over the step (impulse / h, trapezoidal over the internal steps).
     pub fn step(&mut self, start: f64, sample: &DriveSample, step: f64) -> Result<Wrenches, EngineError> {
         let drive = Extrapolated { start, sample: *sample };
         self.foot.reattach(&drive).map_err(engine_error)?;
-        let mut previous = Wrenches::of(&self.foot.contact());
+        let mut previous = Wrenches::of(self.foot.contact());
         let mut impulse = Wrenches::default();
         self.foot
             .advance_observed(&drive, start + step, |h, contact| {
@@ -165,10 +187,20 @@ impl DynamicsMode {
         Ok(foot.outputs())
     }
 
+    /// The outputs `tau` before and after the current point for the inputs `sample` (the
+    /// toes re-attached to the driven hindfoot, the drive extrapolated with the speeds and
+    /// slopes), for central-difference output derivatives; the state is left as it is.
+    pub fn outputs_around(&self, sample: &DriveSample, tau: f64) -> Result<[FootOutputs; 2], EngineError> {
+        let mut foot = self.foot.clone();
+        let drive = Extrapolated { start: foot.time(), sample: *sample };
+        foot.reattach(&drive).map_err(engine_error)?;
+        Ok([foot.outputs_ahead(&drive, -tau), foot.outputs_ahead(&drive, tau)])
+    }
+
     /// Replaces the contact model (a tunable contact parameter changed).
     pub fn set_contact(&mut self, contact: ContactModel) -> Result<(), EngineError> {
         let model = FootModel::new(self.foot.model.parameters.clone(), contact).map_err(engine_error)?;
-        self.foot.model = model;
+        self.foot.model = model.into();
         Ok(())
     }
 }
@@ -291,6 +323,51 @@ mod tests {
         assert!((fine.get_real(fy).unwrap() - coarse_end).abs() < 0.01 * coarse_end.abs().max(1.0));
         assert!((coarse_mean - fine_mean).abs() < 1e-6 * fine_mean.abs(), "mean {coarse_mean} vs fine steps {fine_mean}");
         assert!((coarse_end - fine_mean).abs() > 0.01 * fine_mean.abs(), "end {coarse_end} ~ mean {fine_mean}: the test cannot tell them apart");
+    }
+
+    #[test]
+    fn output_derivatives_follow_the_motion() {
+        // Toes swinging onto the floor, knee moving with its velocity input and accelerating
+        // (the velocity's input derivative): each output's derivative predicts its change over
+        // a short step, and the exact relations hold (dθ/dt = θ̇, d(dissipated)/dt = c θ̇²).
+        let mut e = dynamics_engine();
+        // 0.1 m/s: away from the OpenSim friction law's kink at its transition velocity (0.2
+        // m/s), where the derivative of the friction (and the knee moment) jumps.
+        let speed = 0.1;
+        e.set_reals(&[vr("knee.velocity.x")], &[speed]).unwrap();
+        let names = ["mtp.angle", "mtp.speed", "grf.force.y", "toes.force.y", "knee.force.y", "knee.moment.z", "dynamics.toes.position.x", "energy.kinetic", "energy.dissipated_mtp", "grf.mean_force.y"];
+        let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+        for k in 0..20 {
+            e.set_reals(&[vr("knee.position.x")], &[speed * 0.002 * k as f64]).unwrap();
+            e.do_step(0.002 * k as f64, 0.002).unwrap();
+        }
+        let t = 0.04;
+        e.set_reals(&[vr("knee.position.x")], &[speed * t]).unwrap();
+        e.set_input_derivatives(&[vr("knee.velocity.x")], &[1], &[0.5]).unwrap();
+        let mut rates = vec![0.0; vrs.len()];
+        e.output_derivatives(&vrs, &vec![1; vrs.len()], &mut rates).unwrap();
+        let before: Vec<f64> = vrs.iter().map(|&v| e.get_real(v).unwrap()).collect();
+        let (angle, mtp_speed) = (before[0], before[1]);
+        assert!((rates[0] - mtp_speed).abs() < 1e-8 * mtp_speed.abs().max(1.0), "dθ/dt {} vs θ̇ {mtp_speed}", rates[0]);
+        let power = 2.0 * mtp_speed * mtp_speed;
+        assert!((rates[8] - power).abs() < 1e-6 * power.max(1e-3), "MTP damper power {} vs {power}", rates[8]);
+        assert_eq!(rates[9], 0.0, "a step mean is constant over its step");
+        assert!(angle.abs() > 0.01 && rates[2].abs() > 1.0, "the test needs motion: θ = {angle}, dFy/dt = {}", rates[2]);
+        // Second-order one-sided difference over two steps: (−3 y₀ + 4 y₁ − y₂) / 2h.
+        let h = 1e-5;
+        let mut after = [vec![], vec![]];
+        for (k, values) in after.iter_mut().enumerate() {
+            // The knee position input follows the motion (the velocity follows its slope).
+            let tau = k as f64 * h;
+            e.set_reals(&[vr("knee.position.x")], &[speed * (t + tau) + 0.5 * 0.5 * tau * tau]).unwrap();
+            e.do_step(t + tau, h).unwrap();
+            *values = vrs.iter().map(|&v| e.get_real(v).unwrap()).collect();
+        }
+        for (i, name) in names.iter().enumerate().take(9) {
+            let change = (-3.0 * before[i] + 4.0 * after[0][i] - after[1][i]) / (2.0 * h);
+            println!("{name}: derivative {:e}, from the steps {change:e}", rates[i]);
+            assert!((change - rates[i]).abs() < 1e-4 * rates[i].abs().max(1e-3), "{name}: derivative {} vs the steps' {change}", rates[i]);
+        }
     }
 
     #[test]

@@ -29,14 +29,14 @@ def shank():
     return np.genfromtxt(ROOT / 'data' / 'walking-overground' / 'shank_right.csv', delimiter=',', names=True)
 
 
-def start(fmu_path, unzipped, start_time):
+def start(fmu_path, unzipped, start_time, formulation=1):
     md = read_model_description(str(fmu_path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=md.coSimulation.modelIdentifier, instanceName='dyn')
     fmu.instantiate()
     fmu.setupExperiment(startTime=start_time)
     fmu.enterInitializationMode()
-    fmu.setInteger([vr['mode']], [2])
+    fmu.setInteger([vr['mode'], vr['dynamics.formulation']], [2, formulation])
     for name, value in PAPER.items():
         if isinstance(value, str):
             fmu.setString([vr[name]], [value])
@@ -83,9 +83,10 @@ def test_dynamics_mode_simulates_the_bundled_trial(fmu_path, unzipdir, shank):
     assert np.all(np.abs(mtp) < 1.0)
 
 
-def test_dynamics_state_round_trip_continues_bit_identically(fmu_path, unzipdir, shank):
+@pytest.mark.parametrize('formulation', [1, 2], ids=['minimal', 'natural'])
+def test_dynamics_state_round_trip_continues_bit_identically(fmu_path, unzipdir, shank, formulation):
     first = 600
-    fmu, vr = start(fmu_path, unzipdir, shank['time'][first])
+    fmu, vr = start(fmu_path, unzipdir, shank['time'][first], formulation)
     set_inputs(fmu, vr, shank, first)
     fmu.exitInitializationMode()
     out = [vr[n] for n in ('grf.force.y', 'grf.force.x', 'mtp.angle', 'mtp.speed', 'knee.moment.z', 'energy.dissipated_friction')]
@@ -114,3 +115,32 @@ def test_dynamics_state_round_trip_continues_bit_identically(fmu_path, unzipdir,
     assert np.array(reference).tobytes() == np.array(again).tobytes()
     assert np.array(reference).tobytes() == np.array(from_bytes).tobytes()
     assert np.ptp(np.array(reference)[:, 2]) > 0  # the toes moved meanwhile
+
+
+def test_the_formulations_agree_and_output_derivatives_follow_the_motion(fmu_path, unzipdir, shank):
+    """Minimal (MTP angle) and natural coordinates give the same outputs through the FMU, and
+    fmi2GetRealOutputDerivatives gives d(mtp.angle)/dt = mtp.speed in this mode."""
+    first, n = 600, 200
+    names = ('grf.force.y', 'toes.force.y', 'mtp.angle', 'mtp.speed', 'knee.force.y', 'knee.moment.z')
+    runs = []
+    for formulation in (1, 2):
+        fmu, vr = start(fmu_path, unzipdir, shank['time'][first], formulation)
+        set_inputs(fmu, vr, shank, first)
+        fmu.exitInitializationMode()
+        out = [vr[name] for name in names]
+        rows, rates = [], []
+        for k in range(first, first + n):
+            set_inputs(fmu, vr, shank, k)
+            fmu.doStep(currentCommunicationPoint=float(shank['time'][k]), communicationStepSize=0.0005)
+            rows.append(fmu.getReal(out))
+            rates.append(fmu.getRealOutputDerivatives([vr['mtp.angle']], [1])[0])
+        fmu.terminate()
+        fmu.freeInstance()
+        rows = np.array(rows)
+        assert np.allclose(rates, rows[:, 3], rtol=1e-6, atol=1e-9), formulation
+        runs.append(rows)
+    minimal, natural = runs
+    assert np.ptp(natural[:, 2]) > 0.05 and natural[:, 1].max() > 50  # the toes move and carry load
+    for i, name in enumerate(names):
+        scale = np.abs(natural[:, i]).max()
+        assert np.abs(minimal[:, i] - natural[:, i]).max() < 1e-4 * scale, name

@@ -1,0 +1,266 @@
+//! The chain in its one minimal coordinate, the MTP angle θ: the fast formulation.
+//!
+//! With knee, shank and ankle prescribed, the toes are the only free body and can only turn
+//! about the MTP axis m (ground axes, moved by the hindfoot). The natural coordinates carry
+//! them as 6 coordinates under 5 constraints; here the same motion is the scalar θ (toes
+//! dorsiflexion, the angle of [`super::torsional_spring`]) and its equation of motion is the
+//! toes' Newton–Euler balance about the moving MTP centre M, projected on m (the revolute
+//! joint's reaction has no moment about its own axis):
+//!
+//! I_m θ̈ = m · [τ_contact + r_c × m_t g − I_c α₀ − ω × I_c ω − m_t r_c × (a_M + α₀ × r_c + ω × (ω × r_c))]
+//!         − k (θ − θ₀) − c θ̇,
+//!
+//! with ω = ω_h + m θ̇ and α₀ = α_h + (ω_h × m) θ̇ the toes' angular velocity and the part of
+//! their angular acceleration without θ̈, r_c the toes' centre of mass from M, I_c their inertia
+//! about it (ground axes), a_M the acceleration of M, τ_contact the moment of the toes'
+//! sphere forces about M, and I_m = m·I_c m + m_t |m × r_c|² the (constant) inertia about the
+//! axis.
+//!
+//! It is integrated with the same trapezoidal rule, error estimate and step control as the
+//! natural coordinates ([`super::integrator`]); the Newton iteration is scalar, its tangent
+//! from one finite difference along the trapezoidal update, then secant updates. Nothing is
+//! assembled or factorised, so a step costs a handful of evaluations of the toes' three
+//! spheres. The two formulations are independent derivations of the same dynamics and are
+//! checked against each other (`the_minimal_and_natural_formulations_agree`).
+use super::drive::DriveSample;
+use super::foot::{Dissipation, FootModel, FootOutputs, FootParameters, RigidMotion};
+use super::integrator::{Integrator, Statistics};
+use crate::contact::{ContactModel, ContactResult, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3};
+use nalgebra::{Matrix3, Rotation3, Unit};
+
+/// The free coordinate at `time`, with the drive sample there (which fixes everything else).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MtpState {
+    pub time: f64,
+    /// rad, rad/s, rad/s².
+    pub angle: f64,
+    pub speed: f64,
+    pub acceleration: f64,
+    pub sample: DriveSample,
+}
+
+/// The driven hindfoot at one instant, as the toes see it.
+#[derive(Debug, Clone, Copy)]
+pub struct DrivenHindfoot {
+    pub hindfoot: SegmentKinematics,
+    orientation: Quaternion,
+    /// MTP centre M: position, velocity, acceleration.
+    mtp: (Vec3, Vec3, Vec3),
+    /// MTP axis in ground axes.
+    axis: Vec3,
+    omega: Vec3,
+    alpha: Vec3,
+}
+
+/// The toes' mass properties about the MTP, for the scalar equation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToesEquation {
+    mass: f64,
+    /// Centre of mass and inertia about it, toes frame.
+    com: Vec3,
+    inertia: Matrix3<f64>,
+    /// Inertia about the MTP axis through M, kg·m².
+    pub axis_inertia: f64,
+    /// MTP axis in the hindfoot frame.
+    axis_in_hindfoot: Unit<Vec3>,
+    toes_in_hindfoot: Quaternion,
+    pub(super) gravity: Vec3,
+    stiffness: f64,
+    damping: f64,
+    neutral_angle: f64,
+    /// Metres per radian for the error and Newton tolerances (the toes' length).
+    pub length: f64,
+}
+
+impl ToesEquation {
+    pub fn new(p: &FootParameters, gravity: Vec3, length: f64) -> Self {
+        let g = &p.geometry;
+        let axis_in_toes = g.toes_in_hindfoot.inverse() * g.mtp_axis_in_hindfoot;
+        let c = p.toes.com;
+        let about_mtp = p.toes.inertia + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * p.toes.mass;
+        ToesEquation {
+            mass: p.toes.mass,
+            com: c,
+            inertia: p.toes.inertia,
+            axis_inertia: axis_in_toes.dot(&(about_mtp * axis_in_toes)),
+            axis_in_hindfoot: Unit::new_unchecked(g.mtp_axis_in_hindfoot),
+            toes_in_hindfoot: g.toes_in_hindfoot,
+            gravity,
+            stiffness: p.mtp.stiffness,
+            damping: p.mtp.damping,
+            neutral_angle: p.mtp.neutral_angle,
+            length,
+        }
+    }
+
+    pub(super) fn driven_hindfoot(&self, hindfoot: &RigidMotion, mtp: (Vec3, Vec3, Vec3)) -> DrivenHindfoot {
+        let orientation = Quaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(hindfoot.rotation));
+        let (origin, velocity, _) = hindfoot.point(&Vec3::zeros());
+        DrivenHindfoot {
+            hindfoot: SegmentKinematics { position: origin, orientation, velocity, angular_velocity: hindfoot.omega },
+            orientation,
+            mtp,
+            axis: hindfoot.rotation * self.axis_in_hindfoot.into_inner(),
+            omega: hindfoot.omega,
+            alpha: hindfoot.alpha,
+        }
+    }
+
+    /// Pose and twist of the toes at (θ, θ̇).
+    pub fn toes_kinematics(&self, frame: &DrivenHindfoot, angle: f64, speed: f64) -> SegmentKinematics {
+        SegmentKinematics {
+            position: frame.mtp.0,
+            orientation: frame.orientation * Quaternion::from_axis_angle(&self.axis_in_hindfoot, angle) * self.toes_in_hindfoot,
+            velocity: frame.mtp.1,
+            angular_velocity: frame.omega + frame.axis * speed,
+        }
+    }
+
+    /// The toes' angular acceleration for θ̈.
+    pub fn toes_angular_acceleration(&self, frame: &DrivenHindfoot, speed: f64, acceleration: f64) -> Vec3 {
+        frame.alpha + frame.omega.cross(&frame.axis) * speed + frame.axis * acceleration
+    }
+
+    /// Spring–damper moment on the toes about the axis, N·m.
+    pub fn spring_moment(&self, angle: f64, speed: f64) -> f64 {
+        -self.stiffness * (angle - self.neutral_angle) - self.damping * speed
+    }
+
+    /// The right-hand side of I_m θ̈ = Q(θ, θ̇), with the toes' spheres of `contact`.
+    pub fn generalised_force(&self, frame: &DrivenHindfoot, angle: f64, speed: f64, contact: &ContactModel) -> f64 {
+        let toes = self.toes_kinematics(frame, angle, speed);
+        let rotation = toes.orientation.to_rotation_matrix().into_inner();
+        let r_c = rotation * self.com;
+        let inertia = rotation * self.inertia * rotation.transpose();
+        let omega = toes.angular_velocity;
+        let alpha = self.toes_angular_acceleration(frame, speed, 0.0);
+        let a_c = frame.mtp.2 + alpha.cross(&r_c) + omega.cross(&omega.cross(&r_c));
+        let moment = contact.segment_wrench(Segment::Toes, &toes).moment + r_c.cross(&(self.gravity * self.mass))
+            - inertia * alpha
+            - omega.cross(&(inertia * omega))
+            - r_c.cross(&a_c) * self.mass;
+        frame.axis.dot(&moment) + self.spring_moment(angle, speed)
+    }
+}
+
+/// θ̈ of the equation at (θ, θ̇) under `frame`.
+pub fn acceleration(model: &FootModel, frame: &DrivenHindfoot, angle: f64, speed: f64) -> f64 {
+    let eq = &model.toes_equation;
+    eq.generalised_force(frame, angle, speed, &model.contact) / eq.axis_inertia
+}
+
+/// Finite-difference increment of θ for the Newton tangent, rad.
+const TANGENT_INCREMENT: f64 = 1e-7;
+
+impl Integrator {
+    /// Attempts one trapezoidal step of the MTP angle of size h ending at `t1` with the drive
+    /// `sample` there; None if Newton failed or the error is above the tolerance.
+    /// The new state comes with the driven hindfoot at its time.
+    pub fn try_mtp_step(&mut self, model: &FootModel, state: &MtpState, sample: &DriveSample, h: f64, t1: f64) -> Option<((MtpState, DrivenHindfoot), f64)> {
+        let eq = &model.toes_equation;
+        let frame = model.driven_hindfoot(sample);
+        let (q0, v0, a0) = (state.angle, state.speed, state.acceleration);
+        let predictor = q0 + v0 * h + 0.5 * h * h * a0;
+        let speed = |q: f64| (q - q0) * (2.0 / h) - v0;
+        let accel = |q: f64| (q - q0) * (4.0 / (h * h)) - v0 * (4.0 / h) - a0;
+        let residual = |statistics: &mut Statistics, q: f64| {
+            statistics.force_evaluations += 1;
+            eq.axis_inertia * accel(q) - eq.generalised_force(&frame, q, speed(q), &model.contact)
+        };
+        let mut q = predictor;
+        let mut r = residual(&mut self.statistics, q);
+        let mut tangent = (residual(&mut self.statistics, q + TANGENT_INCREMENT) - r) / TANGENT_INCREMENT;
+        let tolerance = self.settings.newton_tolerance / eq.length;
+        let mut converged = false;
+        for _ in 0..self.settings.max_iterations {
+            self.statistics.newton_iterations += 1;
+            let delta = -r / tangent;
+            if !delta.is_finite() {
+                break;
+            }
+            q += delta;
+            if delta.abs() < tolerance {
+                converged = true;
+                break;
+            }
+            let next = residual(&mut self.statistics, q);
+            // Secant update; the trapezoidal rule's 4 I / h² keeps the true tangent positive.
+            let secant = (next - r) / delta;
+            if secant.is_finite() && secant > 0.0 {
+                tangent = secant;
+            }
+            r = next;
+        }
+        if !converged {
+            return None;
+        }
+        let error = ((q - predictor) * eq.length / 3.0).abs() / self.settings.tolerance;
+        if !(error <= 1.0) {
+            return None;
+        }
+        Some(((MtpState { time: t1, angle: q, speed: speed(q), acceleration: accel(q), sample: *sample }, frame), error))
+    }
+}
+
+/// Evaluates all spheres at the state (hindfoot driven as `frame`, toes at θ, θ̇).
+pub fn evaluate_contact(model: &FootModel, frame: &DrivenHindfoot, state: &MtpState, result: &mut ContactResult) {
+    let toes = model.toes_equation.toes_kinematics(frame, state.angle, state.speed);
+    model.contact.evaluate_into(&FootKinematics { hindfoot: frame.hindfoot, toes }, result);
+}
+
+/// The outputs at the state, with `contact` evaluated there: kinematics from the drive and θ;
+/// the knee load from the Newton–Euler balance of the whole chain (the ankle's driving
+/// moment and the MTP spring are internal): F = Σ m (a_c − g) − F_contact, M_K likewise with
+/// I α + ω × I ω, as the load of the chain on the host (−F, −M_K), with θ̈ from the equation.
+/// The joints hold by construction: the constraint residual is 0.
+pub fn outputs(model: &FootModel, state: &MtpState, contact: &ContactResult, dissipated: Dissipation) -> FootOutputs {
+    let p = &model.parameters;
+    let eq = &model.toes_equation;
+    let shank = model.shank_motion(&state.sample);
+    let hindfoot = model.hindfoot_motion(&state.sample, &shank);
+    let frame = model.driven_hindfoot(&state.sample);
+    let toes = eq.toes_kinematics(&frame, state.angle, state.speed);
+    let toes_rotation = toes.orientation.to_rotation_matrix().into_inner();
+    // θ̈ of the equation at the state, not the trapezoidal rule's (which carries the Newton
+    // tolerance / h²): the knee load is then a function of (t, θ, θ̇) alone.
+    let toes_alpha = eq.toes_angular_acceleration(&frame, state.speed, acceleration(model, &frame, state.angle, state.speed));
+    let knee = shank.point(&p.geometry.knee_in_shank).0;
+    let origin_moment = |k: &SegmentKinematics, w: &crate::contact::Wrench| w.moment + (k.position - knee).cross(&w.force);
+    let mut force = -(contact.hindfoot.force + contact.toes.force);
+    let mut moment = -(origin_moment(&frame.hindfoot, &contact.hindfoot) + origin_moment(&toes, &contact.toes));
+    let mut kinetic = 0.0;
+    let toes_com = {
+        let r = toes_rotation * p.toes.com;
+        let omega = toes.angular_velocity;
+        (toes.position + r, toes.velocity + omega.cross(&r), frame.mtp.2 + toes_alpha.cross(&r) + omega.cross(&omega.cross(&r)))
+    };
+    let bodies = [
+        (&p.shank, shank.point(&p.shank.com), shank.rotation, shank.omega, shank.alpha),
+        (&p.hindfoot, hindfoot.point(&p.hindfoot.com), hindfoot.rotation, hindfoot.omega, hindfoot.alpha),
+        (&p.toes, toes_com, toes_rotation, toes.angular_velocity, toes_alpha),
+    ];
+    for (segment, (c, v, a), rotation, omega, alpha) in bodies {
+        let inertia = rotation * segment.inertia * rotation.transpose();
+        let inertial = (a - eq.gravity) * segment.mass;
+        let spin = inertia * omega;
+        force += inertial;
+        moment += (c - knee).cross(&inertial) + inertia * alpha + omega.cross(&spin);
+        kinetic += 0.5 * (segment.mass * v.norm_squared() + omega.dot(&spin));
+    }
+    FootOutputs {
+        contact: *contact,
+        shank: shank.kinematics(),
+        hindfoot: frame.hindfoot,
+        toes,
+        mtp_angle: state.angle,
+        mtp_speed: state.speed,
+        mtp_moment: eq.spring_moment(state.angle, state.speed),
+        knee_force: -force,
+        knee_moment: -moment,
+        constraint_residual: 0.0,
+        kinetic_energy: kinetic,
+        spring_energy: 0.5 * eq.stiffness * (state.angle - eq.neutral_angle).powi(2),
+        contact_energy: contact.potential_energy(&model.contact),
+        dissipated,
+    }
+}
