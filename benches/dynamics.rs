@@ -153,7 +153,8 @@ fn vr(name: &str) -> u32 {
 
 /// One stance through the fmi2 functions in `mode = dynamics` with the paper's model (as the
 /// README's FMU example), communication every `stride` samples, `dynamics.max_step` = `max_step`.
-fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> f64 {
+/// Returns the peak vertical GRF and the wall time of the stepping loop alone.
+fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> (f64, f64) {
     let callbacks = Fmi2CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
     let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
@@ -185,33 +186,42 @@ fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> f64 {
     let mut out = [0.0; 12];
     let mut peak = 0.0_f64;
     let points = communication_points(stride);
+    let started = Instant::now();
     for w in points.windows(2) {
         ok(fmi2::fmi2SetReal(c, inputs.as_ptr(), inputs.len(), trial.inputs[w[0]].as_ptr()));
         ok(fmi2::fmi2DoStep(c, trial.time[w[0]], trial.time[w[1]] - trial.time[w[0]], 1));
         ok(fmi2::fmi2GetReal(c, outputs.as_ptr(), outputs.len(), out.as_mut_ptr()));
         peak = peak.max(out[1]);
     }
+    let stepping = started.elapsed().as_secs_f64();
     fmi2::fmi2FreeInstance(c);
-    peak
+    (peak, stepping)
 }
 
 fn report_fmu(trial: &Trial, name: &str, stride: usize, max_step: f64) {
-    let mut walls: Vec<f64> = (0..21)
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let runs: Vec<(f64, f64)> = (0..21)
         .map(|_| {
             let started = Instant::now();
-            black_box(fmu_stance(trial, stride, max_step));
-            started.elapsed().as_secs_f64()
+            let (_, stepping) = black_box(fmu_stance(trial, stride, max_step));
+            (started.elapsed().as_secs_f64(), stepping)
         })
         .collect();
-    walls.sort_by(f64::total_cmp);
-    let wall = walls[walls.len() / 2];
+    let wall = median(runs.iter().map(|r| r.0).collect());
+    let stepping = median(runs.iter().map(|r| r.1).collect());
     let steps = communication_points(stride).len() - 1;
+    let simulated = trial.time[LAST] - trial.time[FIRST];
     println!(
-        "FMU, {name}: {steps} fmi2DoStep calls, {:.3} ms wall (instantiate to free), {:.0}x real time, {:.2} us per call; peak Fy {:.0} N",
+        "FMU, {name}: {steps} fmi2DoStep calls, {:.3} ms wall instantiate to free ({:.0}x real time), stepping alone {:.3} ms ({:.0}x, {:.2} us per call); peak Fy {:.0} N",
         1e3 * wall,
-        (trial.time[LAST] - trial.time[FIRST]) / wall,
-        1e6 * wall / steps as f64,
-        fmu_stance(trial, stride, max_step)
+        simulated / wall,
+        1e3 * stepping,
+        simulated / stepping,
+        1e6 * stepping / steps as f64,
+        fmu_stance(trial, stride, max_step).0
     );
 }
 

@@ -360,10 +360,10 @@ impl FootModel {
     pub fn driven_hindfoot(&self, s: &DriveSample) -> DrivenHindfoot {
         let shank = self.shank_motion(s);
         let hindfoot = self.hindfoot_motion(s, &shank);
-        self.toes_equation.driven_hindfoot(&hindfoot, hindfoot.point(&self.parameters.geometry.mtp_in_hindfoot))
+        self.toes_equation.driven_hindfoot(&shank, &hindfoot, hindfoot.point(&self.parameters.geometry.mtp_in_hindfoot))
     }
 
-    pub(super) fn shank_motion(&self, s: &DriveSample) -> RigidMotion {
+    fn shank_motion(&self, s: &DriveSample) -> RigidMotion {
         RigidMotion {
             point: s.knee_position,
             point_local: self.parameters.geometry.knee_in_shank,
@@ -375,7 +375,7 @@ impl FootModel {
         }
     }
 
-    pub(super) fn hindfoot_motion(&self, s: &DriveSample, shank: &RigidMotion) -> RigidMotion {
+    fn hindfoot_motion(&self, s: &DriveSample, shank: &RigidMotion) -> RigidMotion {
         let g = &self.parameters.geometry;
         let axis = shank.rotation * g.ankle_axis_in_shank;
         let ankle = Rotation3::from_axis_angle(&Unit::new_unchecked(g.ankle_axis_in_shank), s.ankle_angle);
@@ -674,6 +674,8 @@ pub struct FootDynamics {
     powers: [f64; 3],
     /// The contact at the current state.
     contact: ContactResult,
+    /// The driven bodies at the current state (minimal formulation), derived from its sample.
+    frame: Option<DrivenHindfoot>,
 }
 
 struct ChainForcing<'a, D: Drive> {
@@ -702,33 +704,36 @@ fn finite_sample(drive: &impl Drive, time: f64) -> Result<DriveSample, DynamicsE
 }
 
 /// The coordinates at `time` for the drive, the toes at the given MTP angle and speed, with
-/// consistent accelerations (and multipliers).
-fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, time: f64, angle: f64, speed: f64, scratch: &mut ContactResult) -> Result<Coordinates, DynamicsError> {
+/// consistent accelerations (and multipliers); with the driven bodies in the minimal formulation.
+fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, time: f64, angle: f64, speed: f64, scratch: &mut ContactResult) -> Result<(Coordinates, Option<DrivenHindfoot>), DynamicsError> {
     let sample = finite_sample(drive, time)?;
     Ok(match model.parameters.formulation {
         Formulation::Natural => {
             let mut state = model.initial_state(time, &sample, angle, speed);
             integrator.initialize(&model.system, &mut ChainForcing { model, drive, scratch }, &mut state)?;
-            Coordinates::Natural(state)
+            (Coordinates::Natural(state), None)
         }
         Formulation::Minimal => {
-            let acceleration = minimal_coordinate::acceleration(model, &model.driven_hindfoot(&sample), angle, speed);
-            Coordinates::Minimal(MtpState { time, angle, speed, acceleration, sample })
+            let frame = model.driven_hindfoot(&sample);
+            let acceleration = minimal_coordinate::acceleration(model, &frame, angle, speed);
+            (Coordinates::Minimal(MtpState { time, angle, speed, acceleration, sample }), Some(frame))
         }
     })
 }
 
-/// Evaluates all spheres at the coordinates into `result`; returns the MTP speed.
-fn evaluate_contact(model: &FootModel, coordinates: &Coordinates, result: &mut ContactResult) -> f64 {
-    match coordinates {
-        Coordinates::Natural(s) => {
+/// Evaluates all spheres at the coordinates (minimal: with its driven bodies `frame`) into
+/// `result`; returns the MTP speed.
+fn evaluate_contact(model: &FootModel, coordinates: &Coordinates, frame: Option<&DrivenHindfoot>, result: &mut ContactResult) -> f64 {
+    match (coordinates, frame) {
+        (Coordinates::Minimal(s), Some(frame)) => {
+            minimal_coordinate::evaluate_contact(model, frame, s, result);
+            s.speed
+        }
+        (Coordinates::Minimal(_), None) => unreachable!("the minimal formulation keeps its driven bodies"),
+        (Coordinates::Natural(s), _) => {
             let mut applied = DVector::zeros(model.system.coordinate_count());
             model.add_applied_forces(&s.q, &s.qd, &mut applied, result);
             model.spring.angular_speed(&s.q, &s.qd)
-        }
-        Coordinates::Minimal(s) => {
-            minimal_coordinate::evaluate_contact(model, &model.driven_hindfoot(&s.sample), s, result);
-            s.speed
         }
     }
 }
@@ -740,10 +745,10 @@ impl FootDynamics {
         let model = model.into();
         let mut integrator = Integrator::new(model.parameters.integrator)?;
         let mut contact = ContactResult::default();
-        let coordinates = attached(&model, &mut integrator, drive, time, mtp_angle, mtp_speed, &mut contact)?;
-        let speed = evaluate_contact(&model, &coordinates, &mut contact);
+        let (coordinates, frame) = attached(&model, &mut integrator, drive, time, mtp_angle, mtp_speed, &mut contact)?;
+        let speed = evaluate_contact(&model, &coordinates, frame.as_ref(), &mut contact);
         let powers = dissipated_powers(&model, &contact, speed);
-        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact })
+        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact, frame })
     }
 
     /// The state in natural coordinates (computed from the MTP angle in the minimal
@@ -778,14 +783,11 @@ impl FootDynamics {
                     let accepted = self.integrator.control_step(current.time, t_end, |integrator, h, t1| Ok(integrator.try_mtp_step(model, &current, &drive.sample(t1), h, t1)))?;
                     let Some(((next, frame), h)) = accepted else { break };
                     *state = next;
-                    minimal_coordinate::evaluate_contact(model, &frame, state, &mut self.contact);
+                    self.frame = Some(frame);
                     h
                 }
             };
-            let speed = match &self.coordinates {
-                Coordinates::Natural(_) => evaluate_contact(model, &self.coordinates, &mut self.contact),
-                Coordinates::Minimal(s) => s.speed,
-            };
+            let speed = evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
             let powers = dissipated_powers(model, &self.contact, speed);
             self.dissipation.contact += 0.5 * h * (self.powers[0] + powers[0]);
             self.dissipation.friction += 0.5 * h * (self.powers[1] + powers[1]);
@@ -805,7 +807,7 @@ impl FootDynamics {
         let model = &self.model;
         let state = match &self.coordinates {
             Coordinates::Natural(s) => s,
-            Coordinates::Minimal(s) => return minimal_coordinate::outputs(model, s, &self.contact, self.dissipation),
+            Coordinates::Minimal(s) => return minimal_coordinate::outputs(model, s, self.frame.as_ref().expect("kept with the state"), &self.contact, self.dissipation),
         };
         let (q, qd) = (&state.q, &state.qd);
         let mut applied = DVector::zeros(model.system.coordinate_count());
@@ -857,7 +859,7 @@ impl FootDynamics {
         minimal_coordinate::evaluate_contact(model, &frame, &state, &mut contact);
         let d = &self.dissipation;
         let dissipation = Dissipation { contact: d.contact + tau * powers[0], friction: d.friction + tau * powers[1], mtp: d.mtp + tau * powers[2] };
-        minimal_coordinate::outputs(model, &state, &contact, dissipation)
+        minimal_coordinate::outputs(model, &state, &frame, &contact, dissipation)
     }
 
     /// Re-attaches the toes to the driven bodies of `drive` at the current time: the driven
@@ -870,8 +872,8 @@ impl FootDynamics {
             Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd)),
             Coordinates::Minimal(s) => (s.time, s.angle, s.speed),
         };
-        self.coordinates = attached(model, &mut self.integrator, drive, time, angle, speed, &mut self.contact)?;
-        evaluate_contact(model, &self.coordinates, &mut self.contact);
+        (self.coordinates, self.frame) = attached(model, &mut self.integrator, drive, time, angle, speed, &mut self.contact)?;
+        evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
         Ok(())
     }
 
@@ -908,7 +910,11 @@ impl FootDynamics {
         self.integrator.step = snapshot.step;
         self.dissipation = snapshot.dissipation;
         self.powers = snapshot.powers;
-        evaluate_contact(&self.model, &self.coordinates, &mut self.contact);
+        self.frame = match &self.coordinates {
+            Coordinates::Minimal(s) => Some(self.model.driven_hindfoot(&s.sample)),
+            Coordinates::Natural(_) => None,
+        };
+        evaluate_contact(&self.model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
         Ok(())
     }
 }

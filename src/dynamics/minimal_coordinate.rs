@@ -39,9 +39,11 @@ pub struct MtpState {
     pub sample: DriveSample,
 }
 
-/// The driven hindfoot at one instant, as the toes see it.
+/// The driven shank and hindfoot at one instant, as the toes see them.
 #[derive(Debug, Clone, Copy)]
 pub struct DrivenHindfoot {
+    shank: RigidMotion,
+    motion: RigidMotion,
     pub hindfoot: SegmentKinematics,
     orientation: Quaternion,
     /// MTP centre M: position, velocity, acceleration.
@@ -93,10 +95,12 @@ impl ToesEquation {
         }
     }
 
-    pub(super) fn driven_hindfoot(&self, hindfoot: &RigidMotion, mtp: (Vec3, Vec3, Vec3)) -> DrivenHindfoot {
+    pub(super) fn driven_hindfoot(&self, shank: &RigidMotion, hindfoot: &RigidMotion, mtp: (Vec3, Vec3, Vec3)) -> DrivenHindfoot {
         let orientation = Quaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(hindfoot.rotation));
         let (origin, velocity, _) = hindfoot.point(&Vec3::zeros());
         DrivenHindfoot {
+            shank: *shank,
+            motion: *hindfoot,
             hindfoot: SegmentKinematics { position: origin, orientation, velocity, angular_velocity: hindfoot.omega },
             orientation,
             mtp,
@@ -213,17 +217,15 @@ pub fn evaluate_contact(model: &FootModel, frame: &DrivenHindfoot, state: &MtpSt
 /// moment and the MTP spring are internal): F = Σ m (a_c − g) − F_contact, M_K likewise with
 /// I α + ω × I ω, as the load of the chain on the host (−F, −M_K), with θ̈ from the equation.
 /// The joints hold by construction: the constraint residual is 0.
-pub fn outputs(model: &FootModel, state: &MtpState, contact: &ContactResult, dissipated: Dissipation) -> FootOutputs {
+pub fn outputs(model: &FootModel, state: &MtpState, frame: &DrivenHindfoot, contact: &ContactResult, dissipated: Dissipation) -> FootOutputs {
     let p = &model.parameters;
     let eq = &model.toes_equation;
-    let shank = model.shank_motion(&state.sample);
-    let hindfoot = model.hindfoot_motion(&state.sample, &shank);
-    let frame = model.driven_hindfoot(&state.sample);
-    let toes = eq.toes_kinematics(&frame, state.angle, state.speed);
+    let (shank, hindfoot) = (frame.shank, frame.motion);
+    let toes = eq.toes_kinematics(frame, state.angle, state.speed);
     let toes_rotation = toes.orientation.to_rotation_matrix().into_inner();
     // θ̈ of the equation at the state, not the trapezoidal rule's (which carries the Newton
     // tolerance / h²): the knee load is then a function of (t, θ, θ̇) alone.
-    let toes_alpha = eq.toes_angular_acceleration(&frame, state.speed, acceleration(model, &frame, state.angle, state.speed));
+    let toes_alpha = eq.toes_angular_acceleration(frame, state.speed, acceleration(model, frame, state.angle, state.speed));
     let knee = shank.point(&p.geometry.knee_in_shank).0;
     let origin_moment = |k: &SegmentKinematics, w: &crate::contact::Wrench| w.moment + (k.position - knee).cross(&w.force);
     let mut force = -(contact.hindfoot.force + contact.toes.force);
