@@ -13,7 +13,7 @@ use std::time::Instant;
 use criterion::{criterion_group, Criterion};
 use footcontact::contact::Vec3;
 use footcontact::dynamics::presets::{paper_model, FootType};
-use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, Formulation, IntegratorSettings, Trajectory};
+use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, Formulation, IntegratorSettings, Statistics, Trajectory};
 use footcontact::fmi2::{self, types::*};
 
 /// The floor height `footcontact dynamics` fits on stance 1, m.
@@ -89,8 +89,8 @@ fn communication_points(stride: usize) -> Vec<usize> {
     points
 }
 
-/// At the communication points: vertical GRF and the toes' part of it; the internal steps.
-fn stance(model: &FootModel, trial: &Trial, stride: usize) -> (Vec<[f64; 2]>, u64) {
+/// At the communication points: vertical GRF and the toes' part of it; the integrator's counts.
+fn stance(model: &FootModel, trial: &Trial, stride: usize) -> (Vec<[f64; 2]>, Statistics) {
     let points = communication_points(stride);
     let mut foot = FootDynamics::new(model.clone(), trial.time[FIRST], &trial.trajectory, trial.mtp.0, trial.mtp.1).expect("start");
     let record = |f: &FootDynamics| [f.contact().ground.force.y, f.contact().toes.force.y];
@@ -100,7 +100,7 @@ fn stance(model: &FootModel, trial: &Trial, stride: usize) -> (Vec<[f64; 2]>, u6
         foot.advance(&trial.trajectory, trial.time[k]).expect("step");
         forces.push(record(&foot));
     }
-    (forces, foot.integrator.statistics.steps)
+    (forces, foot.integrator.statistics)
 }
 
 /// RMS difference of component `i` in % of its peak in `fine`, and the peak.
@@ -112,7 +112,8 @@ fn change(coarse: &[[f64; 2]], fine: &[[f64; 2]], i: usize) -> (f64, f64) {
 
 fn report(configuration: &Configuration, trial: &Trial) {
     let model = configuration.model();
-    let (coarse, steps) = stance(&model, trial, configuration.stride);
+    let (coarse, statistics) = stance(&model, trial, configuration.stride);
+    let steps = statistics.steps;
     let (fine, _) = stance(&configuration.halved().model(), trial, configuration.stride);
     let (grf, peak) = change(&coarse, &fine, 0);
     let (toes, toes_peak) = change(&coarse, &fine, 1);
@@ -127,8 +128,9 @@ fn report(configuration: &Configuration, trial: &Trial) {
     let wall = walls[walls.len() / 2];
     let simulated = trial.time[LAST] - trial.time[FIRST];
     println!(
-        "{}: {steps} internal steps, {:.3} ms wall, {:.0}x real time, {:.2} us per step; halving the step changes (RMS) the vertical GRF by {grf:.1e} % of its {peak:.0} N peak, the toes' vertical force by {toes:.1e} % of its {toes_peak:.0} N peak",
+        "{}: {steps} internal steps ({:.1} force evaluations per step), {:.3} ms wall, {:.0}x real time, {:.2} us per step; halving the step changes (RMS) the vertical GRF by {grf:.1e} % of its {peak:.0} N peak, the toes' vertical force by {toes:.1e} % of its {toes_peak:.0} N peak",
         configuration.name,
+        statistics.force_evaluations as f64 / steps as f64,
         1e3 * wall,
         simulated / wall,
         1e6 * wall / steps as f64,

@@ -612,7 +612,8 @@ fn sample_from_values(v: &[f64]) -> DriveSample {
 
 impl DynamicsSnapshot {
     /// Flat values for serialisation: formulation tag, step, dissipation, powers, time, then
-    /// q, q̇, q̈, λ (natural) or θ, θ̇, θ̈ and the drive sample (minimal).
+    /// q, q̇, q̈, λ (natural) or θ, θ̇, θ̈, the Newton tangent's stiffness and the drive sample
+    /// (minimal).
     pub fn to_values(&self) -> Vec<f64> {
         let tag = match self.coordinates {
             Coordinates::Natural(_) => NATURAL_TAG,
@@ -628,7 +629,7 @@ impl DynamicsSnapshot {
                 }
             }
             Coordinates::Minimal(s) => {
-                v.extend([s.angle, s.speed, s.acceleration]);
+                v.extend([s.angle, s.speed, s.acceleration, s.stiffness]);
                 v.extend(sample_values(&s.sample));
             }
         }
@@ -639,7 +640,7 @@ impl DynamicsSnapshot {
     /// `m` constraints.
     pub fn from_values(values: &[f64], n: usize, m: usize) -> Result<Self, DynamicsError> {
         let tag = values.first().copied().unwrap_or(f64::NAN);
-        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 3 + SAMPLE_VALUES };
+        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 4 + SAMPLE_VALUES };
         if !(tag == NATURAL_TAG || tag == MINIMAL_TAG) {
             return Err(DynamicsError::new(format!("dynamics state: unknown formulation tag {tag}")));
         }
@@ -652,7 +653,7 @@ impl DynamicsSnapshot {
             Coordinates::Natural(State { time, q: part(0, n), qd: part(n, n), qdd: part(2 * n, n), multipliers: part(3 * n, m) })
         } else {
             let v = &values[HEADER..];
-            Coordinates::Minimal(MtpState { time, angle: v[0], speed: v[1], acceleration: v[2], sample: sample_from_values(&v[3..]) })
+            Coordinates::Minimal(MtpState { time, angle: v[0], speed: v[1], acceleration: v[2], stiffness: v[3], sample: sample_from_values(&v[4..]) })
         };
         Ok(DynamicsSnapshot {
             coordinates,
@@ -704,8 +705,10 @@ fn finite_sample(drive: &impl Drive, time: f64) -> Result<DriveSample, DynamicsE
 }
 
 /// The coordinates at `time` for the drive, the toes at the given MTP angle and speed, with
-/// consistent accelerations (and multipliers); with the driven bodies in the minimal formulation.
-fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, time: f64, angle: f64, speed: f64, scratch: &mut ContactResult) -> Result<(Coordinates, Option<DrivenHindfoot>), DynamicsError> {
+/// consistent accelerations (and multipliers); with the driven bodies in the minimal formulation
+/// (and the Newton tangent's `stiffness` carried).
+#[allow(clippy::too_many_arguments)]
+fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, time: f64, angle: f64, speed: f64, stiffness: f64, scratch: &mut ContactResult) -> Result<(Coordinates, Option<DrivenHindfoot>), DynamicsError> {
     let sample = finite_sample(drive, time)?;
     Ok(match model.parameters.formulation {
         Formulation::Natural => {
@@ -716,7 +719,7 @@ fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, 
         Formulation::Minimal => {
             let frame = model.driven_hindfoot(&sample);
             let acceleration = minimal_coordinate::acceleration(model, &frame, angle, speed);
-            (Coordinates::Minimal(MtpState { time, angle, speed, acceleration, sample }), Some(frame))
+            (Coordinates::Minimal(MtpState { time, angle, speed, acceleration, sample, stiffness }), Some(frame))
         }
     })
 }
@@ -745,7 +748,7 @@ impl FootDynamics {
         let model = model.into();
         let mut integrator = Integrator::new(model.parameters.integrator)?;
         let mut contact = ContactResult::default();
-        let (coordinates, frame) = attached(&model, &mut integrator, drive, time, mtp_angle, mtp_speed, &mut contact)?;
+        let (coordinates, frame) = attached(&model, &mut integrator, drive, time, mtp_angle, mtp_speed, f64::NAN, &mut contact)?;
         let speed = evaluate_contact(&model, &coordinates, frame.as_ref(), &mut contact);
         let powers = dissipated_powers(&model, &contact, speed);
         Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact, frame })
@@ -854,7 +857,7 @@ impl FootDynamics {
         let sample = drive.sample(time + tau);
         let frame = model.driven_hindfoot(&sample);
         let (angle, speed) = (angle + tau * speed + 0.5 * tau * tau * acceleration, speed + tau * acceleration);
-        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed), sample };
+        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed), sample, stiffness: f64::NAN };
         let mut contact = ContactResult::default();
         minimal_coordinate::evaluate_contact(model, &frame, &state, &mut contact);
         let d = &self.dissipation;
@@ -868,11 +871,11 @@ impl FootDynamics {
     /// differently from the drive of the last step.
     pub fn reattach(&mut self, drive: &impl Drive) -> Result<(), DynamicsError> {
         let model = &self.model;
-        let (time, angle, speed) = match &self.coordinates {
-            Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd)),
-            Coordinates::Minimal(s) => (s.time, s.angle, s.speed),
+        let (time, angle, speed, stiffness) = match &self.coordinates {
+            Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd), f64::NAN),
+            Coordinates::Minimal(s) => (s.time, s.angle, s.speed, s.stiffness),
         };
-        (self.coordinates, self.frame) = attached(model, &mut self.integrator, drive, time, angle, speed, &mut self.contact)?;
+        (self.coordinates, self.frame) = attached(model, &mut self.integrator, drive, time, angle, speed, stiffness, &mut self.contact)?;
         evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
         Ok(())
     }
@@ -893,7 +896,7 @@ impl FootDynamics {
                 }
             }
             (Coordinates::Minimal(s), Formulation::Minimal) => {
-                if !([s.angle, s.speed, s.acceleration].iter().all(|x| x.is_finite()) && s.sample.is_finite()) {
+                if !([s.angle, s.speed, s.acceleration].iter().all(|x| x.is_finite()) && s.sample.is_finite() && !s.stiffness.is_infinite()) {
                     return Err(DynamicsError::new("dynamics state holds a non-finite MTP angle, speed, acceleration or drive value"));
                 }
                 let norm = s.sample.shank_orientation.quaternion().norm();

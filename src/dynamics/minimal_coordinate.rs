@@ -18,8 +18,9 @@
 //!
 //! It is integrated with the same trapezoidal rule, error estimate and step control as the
 //! natural coordinates ([`super::integrator`]); the Newton iteration is scalar, its tangent
-//! from one finite difference along the trapezoidal update, then secant updates. Nothing is
-//! assembled or factorised, so a step costs a handful of evaluations of the toes' three
+//! carried from the last step (its inertia part 4 I_m / h² exact for the new h; a finite
+//! difference before the first step or when it fails), then secant updates. Nothing is
+//! assembled or factorised, so a step costs two or three evaluations of the toes' three
 //! spheres. The two formulations are independent derivations of the same dynamics and are
 //! checked against each other (`the_minimal_and_natural_formulations_agree`).
 use super::drive::DriveSample;
@@ -37,6 +38,9 @@ pub struct MtpState {
     pub speed: f64,
     pub acceleration: f64,
     pub sample: DriveSample,
+    /// The last step's Newton tangent without its inertia part, J − 4 I_m / h² (N·m/rad; NaN
+    /// before the first step): the next step starts from it instead of a finite difference.
+    pub stiffness: f64,
 }
 
 /// The driven shank and hindfoot at one instant, as the toes see them.
@@ -171,38 +175,46 @@ impl Integrator {
             statistics.force_evaluations += 1;
             eq.axis_inertia * accel(q) - eq.generalised_force(&frame, q, speed(q), &model.contact)
         };
-        let mut q = predictor;
-        let mut r = residual(&mut self.statistics, q);
-        let mut tangent = (residual(&mut self.statistics, q + TANGENT_INCREMENT) - r) / TANGENT_INCREMENT;
+        let inertia = 4.0 * eq.axis_inertia / (h * h);
         let tolerance = self.settings.newton_tolerance / eq.length;
-        let mut converged = false;
-        for _ in 0..self.settings.max_iterations {
-            self.statistics.newton_iterations += 1;
-            let delta = -r / tangent;
-            if !delta.is_finite() {
-                break;
+        let r0 = residual(&mut self.statistics, predictor);
+        // Newton from the predictor with `tangent`, secant updates; the converged θ and tangent.
+        let solve = |statistics: &mut Statistics, mut tangent: f64| {
+            let (mut q, mut r) = (predictor, r0);
+            for _ in 0..self.settings.max_iterations {
+                statistics.newton_iterations += 1;
+                let delta = -r / tangent;
+                if !delta.is_finite() {
+                    return None;
+                }
+                q += delta;
+                if delta.abs() < tolerance {
+                    return Some((q, tangent));
+                }
+                let next = residual(statistics, q);
+                // Secant update; the trapezoidal rule's 4 I / h² keeps the true tangent positive.
+                let secant = (next - r) / delta;
+                if secant.is_finite() && secant > 0.0 {
+                    tangent = secant;
+                }
+                r = next;
             }
-            q += delta;
-            if delta.abs() < tolerance {
-                converged = true;
-                break;
+            None
+        };
+        let carried = inertia + state.stiffness;
+        let solved = if carried > 0.0 { solve(&mut self.statistics, carried) } else { None };
+        let (q, tangent) = match solved {
+            Some(x) => x,
+            None => {
+                let difference = (residual(&mut self.statistics, predictor + TANGENT_INCREMENT) - r0) / TANGENT_INCREMENT;
+                solve(&mut self.statistics, difference)?
             }
-            let next = residual(&mut self.statistics, q);
-            // Secant update; the trapezoidal rule's 4 I / h² keeps the true tangent positive.
-            let secant = (next - r) / delta;
-            if secant.is_finite() && secant > 0.0 {
-                tangent = secant;
-            }
-            r = next;
-        }
-        if !converged {
-            return None;
-        }
+        };
         let error = ((q - predictor) * eq.length / 3.0).abs() / self.settings.tolerance;
         if !(error <= 1.0) {
             return None;
         }
-        Some(((MtpState { time: t1, angle: q, speed: speed(q), acceleration: accel(q), sample: *sample }, frame), error))
+        Some(((MtpState { time: t1, angle: q, speed: speed(q), acceleration: accel(q), sample: *sample, stiffness: tangent - inertia }, frame), error))
     }
 }
 
