@@ -199,24 +199,29 @@ impl ContactModel {
         }
     }
 
-    /// The wrench of one segment's spheres about the segment origin (ground axes), friction as
-    /// at contact onset (as [`ContactModel::evaluate_into`]): what a forward-dynamics
-    /// iteration needs, without per-sphere results or the ground reaction.
-    pub fn segment_wrench(&self, segment: Segment, kinematics: &SegmentKinematics) -> Wrench {
+    /// The wrench of one segment's spheres about the segment origin (ground axes): what a
+    /// forward-dynamics iteration needs, without per-sphere results or the ground reaction.
+    /// A stateful friction law acts from `state`'s anchors (which are not advanced), or as at
+    /// contact onset without a state (as [`ContactModel::evaluate_into`]).
+    pub fn segment_wrench(&self, segment: Segment, kinematics: &SegmentKinematics, state: Option<&ContactState>) -> Wrench {
         match self.floor.up {
-            UpAxis::Y => self.segment_wrench_axis::<1>(segment, kinematics),
-            UpAxis::Z => self.segment_wrench_axis::<2>(segment, kinematics),
+            UpAxis::Y => self.segment_wrench_axis::<1>(segment, kinematics, state),
+            UpAxis::Z => self.segment_wrench_axis::<2>(segment, kinematics, state),
         }
     }
 
-    fn segment_wrench_axis<const UP: usize>(&self, segment: Segment, kinematics: &SegmentKinematics) -> Wrench {
+    fn segment_wrench_axis<const UP: usize>(&self, segment: Segment, kinematics: &SegmentKinematics, state: Option<&ContactState>) -> Wrench {
         let rotation: Matrix3<f64> = kinematics.orientation.to_rotation_matrix().into_inner();
         let mut wrench = Wrench::default();
-        for sphere in self.spheres.iter().filter(|s| s.segment == segment) {
+        for (i, sphere) in self.spheres.iter().enumerate().filter(|(_, s)| s.segment == segment) {
             let (contact, arm) = sphere_plane_axis::<UP>(&sphere.center, sphere.radius, &rotation, kinematics, &self.floor);
             let f_n = if contact.in_contact { self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius) } else { 0.0 };
             if f_n > 0.0 {
-                let mut force = self.friction_law.friction(f_n, &contact.slip_velocity).force;
+                let friction = match (&self.friction_law, state) {
+                    (FrictionLaw::ElasticAnchor(law), Some(state)) => law.friction::<UP>(f_n, &contact.point, &contact.slip_velocity, &mut state.anchors[i].clone()),
+                    (law, _) => law.friction(f_n, &contact.slip_velocity),
+                };
+                let mut force = friction.force;
                 force[UP] += f_n;
                 wrench.force += force;
                 wrench.moment += arm.cross(&force);
@@ -354,8 +359,24 @@ mod tests {
             let r = model.evaluate(&kin);
             assert!(r.toes.force.norm() > 0.0 && r.hindfoot.force.norm() > 0.0, "{preset}: both segments in contact");
             for (segment, wrench) in [(Segment::Hindfoot, r.hindfoot), (Segment::Toes, r.toes)] {
-                let w = model.segment_wrench(segment, kin.segment(segment));
+                let w = model.segment_wrench(segment, kin.segment(segment), None);
                 assert!((w.force - wrench.force).norm() < 1e-12 && (w.moment - wrench.moment).norm() < 1e-12, "{preset} {segment:?}");
+            }
+            // With the stateful law: from the anchors of an earlier pose, as the stateful
+            // evaluation from the same anchors (which it does not advance).
+            let law = FrictionLaw::ElasticAnchor(super::super::ElasticAnchor { static_coefficient: 0.8, kinetic_coefficient: 0.6, stiffness: 2e5, damping: 500.0 });
+            let model = ContactModel::new(model.spheres.clone(), hertz(), law, y_floor(), 1.0).unwrap();
+            let mut earlier = kin;
+            earlier.toes.position.x -= 0.002;
+            earlier.hindfoot.position.x -= 0.001;
+            let mut state = ContactState::default();
+            model.evaluate_stateful(&earlier, &mut state, &mut ContactResult::default());
+            let before = state;
+            let mut r = ContactResult::default();
+            model.evaluate_stateful(&kin, &mut state, &mut r);
+            for (segment, wrench) in [(Segment::Hindfoot, r.hindfoot), (Segment::Toes, r.toes)] {
+                let w = model.segment_wrench(segment, kin.segment(segment), Some(&before));
+                assert!((w.force - wrench.force).norm() < 1e-12 && (w.moment - wrench.moment).norm() < 1e-12, "{preset} {segment:?} stateful");
             }
         }
     }

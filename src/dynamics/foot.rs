@@ -31,7 +31,7 @@ use super::natural_coordinates::{Element, Entity, EntityKind};
 use super::system::{Forcing, MultibodySystem, SystemBuilder};
 use super::torsional_spring::TorsionalSpringDamper;
 use super::DynamicsError;
-use crate::contact::{ContactModel, ContactResult, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3};
+use crate::contact::{Anchor, ContactModel, ContactResult, ContactState, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3, MAX_SPHERES};
 
 /// Mass (kg), centre of mass (body frame, m) and inertia about the centre of mass (body axes,
 /// kg·m²) of a segment.
@@ -352,6 +352,11 @@ impl FootModel {
         } else {
             Some(ContactModel::new(toes_spheres, contact.normal_law, contact.friction_law, contact.floor, contact.cop_force_threshold).map_err(|e| DynamicsError::new(e.to_string()))?)
         };
+        if parameters.formulation == Formulation::Natural && contact.friction_law.is_stateful() {
+            return Err(DynamicsError::new(
+                "the elastic-anchor friction law (stateful) needs the minimal formulation (dynamics.formulation = minimal); the natural coordinates take the stateless laws",
+            ));
+        }
         let toes_equation = ToesEquation::new(&parameters, -contact.floor.normal() * parameters.gravity, system.bodies[toes].length());
         Ok(FootModel { parameters, contact, system, entities: e, spring, toes_contact, toes_equation, local, shank, hindfoot, toes })
     }
@@ -572,6 +577,8 @@ impl Coordinates {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DynamicsSnapshot {
     pub coordinates: Coordinates,
+    /// The stateful friction law's anchors (minimal formulation).
+    pub anchors: ContactState,
     pub step: f64,
     pub dissipation: Dissipation,
     pub powers: [f64; 3],
@@ -583,6 +590,8 @@ const MINIMAL_TAG: f64 = 2.0;
 /// Tag, step, dissipation, powers, time.
 const HEADER: usize = 9;
 const SAMPLE_VALUES: usize = 22;
+/// The contact-set bits, then per sphere slot the anchor point, attached, sliding.
+const ANCHOR_VALUES: usize = 1 + 5 * MAX_SPHERES;
 
 fn sample_values(s: &DriveSample) -> impl Iterator<Item = f64> {
     let o = s.shank_orientation.quaternion();
@@ -631,6 +640,11 @@ impl DynamicsSnapshot {
             Coordinates::Minimal(s) => {
                 v.extend([s.angle, s.speed, s.acceleration, s.stiffness]);
                 v.extend(sample_values(&s.sample));
+                v.push(f64::from(self.anchors.in_contact));
+                for a in &self.anchors.anchors {
+                    v.extend(a.point);
+                    v.extend([f64::from(u8::from(a.attached)), f64::from(u8::from(a.sliding))]);
+                }
             }
         }
         v
@@ -640,7 +654,7 @@ impl DynamicsSnapshot {
     /// `m` constraints.
     pub fn from_values(values: &[f64], n: usize, m: usize) -> Result<Self, DynamicsError> {
         let tag = values.first().copied().unwrap_or(f64::NAN);
-        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 4 + SAMPLE_VALUES };
+        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 4 + SAMPLE_VALUES + ANCHOR_VALUES };
         if !(tag == NATURAL_TAG || tag == MINIMAL_TAG) {
             return Err(DynamicsError::new(format!("dynamics state: unknown formulation tag {tag}")));
         }
@@ -648,15 +662,31 @@ impl DynamicsSnapshot {
             return Err(DynamicsError::new(format!("dynamics state has {} values, this model needs {expected}", values.len())));
         }
         let time = values[8];
+        let mut anchors = ContactState::default();
         let coordinates = if tag == NATURAL_TAG {
             let part = |k: usize, len: usize| DVector::from_column_slice(&values[HEADER + k..HEADER + k + len]);
             Coordinates::Natural(State { time, q: part(0, n), qd: part(n, n), qdd: part(2 * n, n), multipliers: part(3 * n, m) })
         } else {
             let v = &values[HEADER..];
+            let a = &v[4 + SAMPLE_VALUES..];
+            let flag = |x: f64| match x {
+                0.0 => Ok(false),
+                1.0 => Ok(true),
+                other => Err(DynamicsError::new(format!("dynamics state: anchor flag {other} is not 0 or 1"))),
+            };
+            if !(a[0] >= 0.0 && a[0] <= f64::from(u32::MAX) && a[0].fract() == 0.0) {
+                return Err(DynamicsError::new(format!("dynamics state: contact set {} is not a 32-bit mask", a[0])));
+            }
+            anchors.in_contact = a[0] as u32;
+            for (k, anchor) in anchors.anchors.iter_mut().enumerate() {
+                let x = &a[1 + 5 * k..6 + 5 * k];
+                *anchor = Anchor { point: [x[0], x[1], x[2]], attached: flag(x[3])?, sliding: flag(x[4])? };
+            }
             Coordinates::Minimal(MtpState { time, angle: v[0], speed: v[1], acceleration: v[2], stiffness: v[3], sample: sample_from_values(&v[4..]) })
         };
         Ok(DynamicsSnapshot {
             coordinates,
+            anchors,
             step: values[1],
             dissipation: Dissipation { contact: values[2], friction: values[3], mtp: values[4] },
             powers: [values[5], values[6], values[7]],
@@ -677,6 +707,8 @@ pub struct FootDynamics {
     contact: ContactResult,
     /// The driven bodies at the current state (minimal formulation), derived from its sample.
     frame: Option<DrivenHindfoot>,
+    /// The stateful friction law's anchors as of the last accepted step (minimal formulation).
+    anchors: ContactState,
 }
 
 struct ChainForcing<'a, D: Drive> {
@@ -706,9 +738,15 @@ fn finite_sample(drive: &impl Drive, time: f64) -> Result<DriveSample, DynamicsE
 
 /// The coordinates at `time` for the drive, the toes at the given MTP angle and speed, with
 /// consistent accelerations (and multipliers); with the driven bodies in the minimal formulation
-/// (and the Newton tangent's `stiffness` carried).
-#[allow(clippy::too_many_arguments)]
-fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, time: f64, angle: f64, speed: f64, stiffness: f64, scratch: &mut ContactResult) -> Result<(Coordinates, Option<DrivenHindfoot>), DynamicsError> {
+/// (and the Newton tangent's `stiffness` carried; a stateful friction law from `anchors`).
+fn attached(
+    model: &FootModel,
+    integrator: &mut Integrator,
+    drive: &impl Drive,
+    (time, angle, speed, stiffness): (f64, f64, f64, f64),
+    anchors: &ContactState,
+    scratch: &mut ContactResult,
+) -> Result<(Coordinates, Option<DrivenHindfoot>), DynamicsError> {
     let sample = finite_sample(drive, time)?;
     Ok(match model.parameters.formulation {
         Formulation::Natural => {
@@ -718,18 +756,18 @@ fn attached(model: &FootModel, integrator: &mut Integrator, drive: &impl Drive, 
         }
         Formulation::Minimal => {
             let frame = model.driven_hindfoot(&sample);
-            let acceleration = minimal_coordinate::acceleration(model, &frame, angle, speed);
+            let acceleration = minimal_coordinate::acceleration(model, &frame, angle, speed, anchors);
             (Coordinates::Minimal(MtpState { time, angle, speed, acceleration, sample, stiffness }), Some(frame))
         }
     })
 }
 
-/// Evaluates all spheres at the coordinates (minimal: with its driven bodies `frame`) into
-/// `result`; returns the MTP speed.
-fn evaluate_contact(model: &FootModel, coordinates: &Coordinates, frame: Option<&DrivenHindfoot>, result: &mut ContactResult) -> f64 {
+/// Evaluates all spheres at the coordinates (minimal: with its driven bodies `frame`; a stateful
+/// friction law advances `anchors`) into `result`; returns the MTP speed.
+fn evaluate_contact(model: &FootModel, coordinates: &Coordinates, frame: Option<&DrivenHindfoot>, anchors: &mut ContactState, result: &mut ContactResult) -> f64 {
     match (coordinates, frame) {
         (Coordinates::Minimal(s), Some(frame)) => {
-            minimal_coordinate::evaluate_contact(model, frame, s, result);
+            minimal_coordinate::evaluate_contact(model, frame, s, anchors, result);
             s.speed
         }
         (Coordinates::Minimal(_), None) => unreachable!("the minimal formulation keeps its driven bodies"),
@@ -748,10 +786,12 @@ impl FootDynamics {
         let model = model.into();
         let mut integrator = Integrator::new(model.parameters.integrator)?;
         let mut contact = ContactResult::default();
-        let (coordinates, frame) = attached(&model, &mut integrator, drive, time, mtp_angle, mtp_speed, f64::NAN, &mut contact)?;
-        let speed = evaluate_contact(&model, &coordinates, frame.as_ref(), &mut contact);
+        let mut anchors = ContactState::default();
+        let (coordinates, frame) = attached(&model, &mut integrator, drive, (time, mtp_angle, mtp_speed, f64::NAN), &anchors, &mut contact)?;
+        // The start is every touching sphere's onset: its anchor is set here.
+        let speed = evaluate_contact(&model, &coordinates, frame.as_ref(), &mut anchors, &mut contact);
         let powers = dissipated_powers(&model, &contact, speed);
-        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact, frame })
+        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact, frame, anchors })
     }
 
     /// The state in natural coordinates (computed from the MTP angle in the minimal
@@ -782,15 +822,22 @@ impl FootDynamics {
             let h = match &mut self.coordinates {
                 Coordinates::Natural(state) => self.integrator.advance_step(&model.system, &mut ChainForcing { model, drive, scratch: &mut scratch }, state, t_end)?,
                 Coordinates::Minimal(state) => {
-                    let current = *state;
-                    let accepted = self.integrator.control_step(current.time, t_end, |integrator, h, t1| Ok(integrator.try_mtp_step(model, &current, &drive.sample(t1), h, t1)))?;
+                    let (current, anchors) = (*state, self.anchors);
+                    let floor = &model.contact.floor;
+                    let accepted = self.integrator.control_step(current.time, t_end, |integrator, h, t1| {
+                        let mut carried = anchors;
+                        carried.advance_floor(floor, h);
+                        Ok(integrator.try_mtp_step(model, &current, &drive.sample(t1), &carried, h, t1))
+                    })?;
                     let Some(((next, frame), h)) = accepted else { break };
                     *state = next;
                     self.frame = Some(frame);
+                    self.anchors.advance_floor(floor, h);
                     h
                 }
             };
-            let speed = evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
+            // The accepted state's evaluation commits the anchors.
+            let speed = evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.anchors, &mut self.contact);
             let powers = dissipated_powers(model, &self.contact, speed);
             self.dissipation.contact += 0.5 * h * (self.powers[0] + powers[0]);
             self.dissipation.friction += 0.5 * h * (self.powers[1] + powers[1]);
@@ -810,7 +857,7 @@ impl FootDynamics {
         let model = &self.model;
         let state = match &self.coordinates {
             Coordinates::Natural(s) => s,
-            Coordinates::Minimal(s) => return minimal_coordinate::outputs(model, s, self.frame.as_ref().expect("kept with the state"), &self.contact, self.dissipation),
+            Coordinates::Minimal(s) => return minimal_coordinate::outputs(model, s, self.frame.as_ref().expect("kept with the state"), &self.anchors, &self.contact, self.dissipation),
         };
         let (q, qd) = (&state.q, &state.qd);
         let mut applied = DVector::zeros(model.system.coordinate_count());
@@ -850,19 +897,21 @@ impl FootDynamics {
             Coordinates::Minimal(s) => (s.angle, s.speed, s.acceleration),
             Coordinates::Natural(s) => {
                 let (angle, speed) = (model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd));
-                (angle, speed, minimal_coordinate::acceleration(model, &model.driven_hindfoot(&drive.sample(time)), angle, speed))
+                (angle, speed, minimal_coordinate::acceleration(model, &model.driven_hindfoot(&drive.sample(time)), angle, speed, &self.anchors))
             }
         };
         let powers = dissipated_powers(model, &self.contact, speed);
         let sample = drive.sample(time + tau);
         let frame = model.driven_hindfoot(&sample);
         let (angle, speed) = (angle + tau * speed + 0.5 * tau * tau * acceleration, speed + tau * acceleration);
-        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed), sample, stiffness: f64::NAN };
+        let mut anchors = self.anchors;
+        anchors.advance_floor(&model.contact.floor, tau);
+        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed, &anchors), sample, stiffness: f64::NAN };
         let mut contact = ContactResult::default();
-        minimal_coordinate::evaluate_contact(model, &frame, &state, &mut contact);
+        minimal_coordinate::evaluate_contact(model, &frame, &state, &mut anchors.clone(), &mut contact);
         let d = &self.dissipation;
         let dissipation = Dissipation { contact: d.contact + tau * powers[0], friction: d.friction + tau * powers[1], mtp: d.mtp + tau * powers[2] };
-        minimal_coordinate::outputs(model, &state, &frame, &contact, dissipation)
+        minimal_coordinate::outputs(model, &state, &frame, &anchors, &contact, dissipation)
     }
 
     /// Re-attaches the toes to the driven bodies of `drive` at the current time: the driven
@@ -875,13 +924,14 @@ impl FootDynamics {
             Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd), f64::NAN),
             Coordinates::Minimal(s) => (s.time, s.angle, s.speed, s.stiffness),
         };
-        (self.coordinates, self.frame) = attached(model, &mut self.integrator, drive, time, angle, speed, stiffness, &mut self.contact)?;
-        evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
+        (self.coordinates, self.frame) = attached(model, &mut self.integrator, drive, (time, angle, speed, stiffness), &self.anchors, &mut self.contact)?;
+        // The anchors stay those of the last accepted step (the re-attached pose stretches them).
+        evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.anchors.clone(), &mut self.contact);
         Ok(())
     }
 
     pub fn snapshot(&self) -> DynamicsSnapshot {
-        DynamicsSnapshot { coordinates: self.coordinates.clone(), step: self.integrator.step, dissipation: self.dissipation, powers: self.powers }
+        DynamicsSnapshot { coordinates: self.coordinates.clone(), anchors: self.anchors, step: self.integrator.step, dissipation: self.dissipation, powers: self.powers }
     }
 
     pub fn restore(&mut self, snapshot: &DynamicsSnapshot) -> Result<(), DynamicsError> {
@@ -917,7 +967,8 @@ impl FootDynamics {
             Coordinates::Minimal(s) => Some(self.model.driven_hindfoot(&s.sample)),
             Coordinates::Natural(_) => None,
         };
-        evaluate_contact(&self.model, &self.coordinates, self.frame.as_ref(), &mut self.contact);
+        self.anchors = snapshot.anchors;
+        evaluate_contact(&self.model, &self.coordinates, self.frame.as_ref(), &mut self.anchors.clone(), &mut self.contact);
         Ok(())
     }
 }

@@ -26,7 +26,7 @@
 use super::drive::DriveSample;
 use super::foot::{Dissipation, FootModel, FootOutputs, FootParameters, RigidMotion};
 use super::integrator::{Integrator, Statistics};
-use crate::contact::{ContactModel, ContactResult, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3};
+use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3};
 use nalgebra::{Matrix3, Rotation3, Unit};
 
 /// The free coordinate at `time`, with the drive sample there (which fixes everything else).
@@ -134,8 +134,9 @@ impl ToesEquation {
         -self.stiffness * (angle - self.neutral_angle) - self.damping * speed
     }
 
-    /// The right-hand side of I_m θ̈ = Q(θ, θ̇), with the toes' spheres of `contact`.
-    pub fn generalised_force(&self, frame: &DrivenHindfoot, angle: f64, speed: f64, contact: &ContactModel) -> f64 {
+    /// The right-hand side of I_m θ̈ = Q(θ, θ̇), with the toes' spheres of `contact` (a stateful
+    /// friction law from the anchors of `anchors`).
+    pub fn generalised_force(&self, frame: &DrivenHindfoot, angle: f64, speed: f64, contact: &ContactModel, anchors: &ContactState) -> f64 {
         let toes = self.toes_kinematics(frame, angle, speed);
         let rotation = toes.orientation.to_rotation_matrix().into_inner();
         let r_c = rotation * self.com;
@@ -143,7 +144,7 @@ impl ToesEquation {
         let omega = toes.angular_velocity;
         let alpha = self.toes_angular_acceleration(frame, speed, 0.0);
         let a_c = frame.mtp.2 + alpha.cross(&r_c) + omega.cross(&omega.cross(&r_c));
-        let moment = contact.segment_wrench(Segment::Toes, &toes).moment + r_c.cross(&(self.gravity * self.mass))
+        let moment = contact.segment_wrench(Segment::Toes, &toes, Some(anchors)).moment + r_c.cross(&(self.gravity * self.mass))
             - inertia * alpha
             - omega.cross(&(inertia * omega))
             - r_c.cross(&a_c) * self.mass;
@@ -151,10 +152,10 @@ impl ToesEquation {
     }
 }
 
-/// θ̈ of the equation at (θ, θ̇) under `frame`.
-pub fn acceleration(model: &FootModel, frame: &DrivenHindfoot, angle: f64, speed: f64) -> f64 {
+/// θ̈ of the equation at (θ, θ̇) under `frame` (and the friction anchors `anchors`).
+pub fn acceleration(model: &FootModel, frame: &DrivenHindfoot, angle: f64, speed: f64, anchors: &ContactState) -> f64 {
     let eq = &model.toes_equation;
-    eq.generalised_force(frame, angle, speed, &model.contact) / eq.axis_inertia
+    eq.generalised_force(frame, angle, speed, &model.contact, anchors) / eq.axis_inertia
 }
 
 /// Finite-difference increment of θ for the Newton tangent, rad.
@@ -162,9 +163,11 @@ const TANGENT_INCREMENT: f64 = 1e-7;
 
 impl Integrator {
     /// Attempts one trapezoidal step of the MTP angle of size h ending at `t1` with the drive
-    /// `sample` there; None if Newton failed or the error is above the tolerance.
+    /// `sample` there and the friction anchors `anchors` (those of the step's start carried by
+    /// the belt to its end); None if Newton failed or the error is above the tolerance.
     /// The new state comes with the driven hindfoot at its time.
-    pub fn try_mtp_step(&mut self, model: &FootModel, state: &MtpState, sample: &DriveSample, h: f64, t1: f64) -> Option<((MtpState, DrivenHindfoot), f64)> {
+    #[allow(clippy::too_many_arguments)]
+    pub fn try_mtp_step(&mut self, model: &FootModel, state: &MtpState, sample: &DriveSample, anchors: &ContactState, h: f64, t1: f64) -> Option<((MtpState, DrivenHindfoot), f64)> {
         let eq = &model.toes_equation;
         let frame = model.driven_hindfoot(sample);
         let (q0, v0, a0) = (state.angle, state.speed, state.acceleration);
@@ -173,7 +176,7 @@ impl Integrator {
         let accel = |q: f64| (q - q0) * (4.0 / (h * h)) - v0 * (4.0 / h) - a0;
         let residual = |statistics: &mut Statistics, q: f64| {
             statistics.force_evaluations += 1;
-            eq.axis_inertia * accel(q) - eq.generalised_force(&frame, q, speed(q), &model.contact)
+            eq.axis_inertia * accel(q) - eq.generalised_force(&frame, q, speed(q), &model.contact, anchors)
         };
         let inertia = 4.0 * eq.axis_inertia / (h * h);
         let tolerance = self.settings.newton_tolerance / eq.length;
@@ -218,10 +221,17 @@ impl Integrator {
     }
 }
 
-/// Evaluates all spheres at the state (hindfoot driven as `frame`, toes at θ, θ̇).
-pub fn evaluate_contact(model: &FootModel, frame: &DrivenHindfoot, state: &MtpState, result: &mut ContactResult) {
+/// Evaluates all spheres at the state (hindfoot driven as `frame`, toes at θ, θ̇); a stateful
+/// friction law acts from `anchors` and advances them to this evaluation (pass a copy to
+/// commit nothing).
+pub fn evaluate_contact(model: &FootModel, frame: &DrivenHindfoot, state: &MtpState, anchors: &mut ContactState, result: &mut ContactResult) {
     let toes = model.toes_equation.toes_kinematics(frame, state.angle, state.speed);
-    model.contact.evaluate_into(&FootKinematics { hindfoot: frame.hindfoot, toes }, result);
+    let kinematics = FootKinematics { hindfoot: frame.hindfoot, toes };
+    if model.contact.friction_law.is_stateful() {
+        model.contact.evaluate_stateful(&kinematics, anchors, result);
+    } else {
+        model.contact.evaluate_into(&kinematics, result);
+    }
 }
 
 /// The outputs at the state, with `contact` evaluated there: kinematics from the drive and θ;
@@ -229,7 +239,7 @@ pub fn evaluate_contact(model: &FootModel, frame: &DrivenHindfoot, state: &MtpSt
 /// moment and the MTP spring are internal): F = Σ m (a_c − g) − F_contact, M_K likewise with
 /// I α + ω × I ω, as the load of the chain on the host (−F, −M_K), with θ̈ from the equation.
 /// The joints hold by construction: the constraint residual is 0.
-pub fn outputs(model: &FootModel, state: &MtpState, frame: &DrivenHindfoot, contact: &ContactResult, dissipated: Dissipation) -> FootOutputs {
+pub fn outputs(model: &FootModel, state: &MtpState, frame: &DrivenHindfoot, anchors: &ContactState, contact: &ContactResult, dissipated: Dissipation) -> FootOutputs {
     let p = &model.parameters;
     let eq = &model.toes_equation;
     let (shank, hindfoot) = (frame.shank, frame.motion);
@@ -237,7 +247,7 @@ pub fn outputs(model: &FootModel, state: &MtpState, frame: &DrivenHindfoot, cont
     let toes_rotation = toes.orientation.to_rotation_matrix().into_inner();
     // θ̈ of the equation at the state, not the trapezoidal rule's (which carries the Newton
     // tolerance / h²): the knee load is then a function of (t, θ, θ̇) alone.
-    let toes_alpha = eq.toes_angular_acceleration(frame, state.speed, acceleration(model, frame, state.angle, state.speed));
+    let toes_alpha = eq.toes_angular_acceleration(frame, state.speed, acceleration(model, frame, state.angle, state.speed, anchors));
     let knee = shank.point(&p.geometry.knee_in_shank).0;
     let origin_moment = |k: &SegmentKinematics, w: &crate::contact::Wrench| w.moment + (k.position - knee).cross(&w.force);
     let mut force = -(contact.hindfoot.force + contact.toes.force);

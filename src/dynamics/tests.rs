@@ -495,3 +495,52 @@ fn snapshot_round_trip_continues_bit_identically() {
     assert!(super::foot::DynamicsSnapshot::from_values(&values[1..], n, m).is_err());
     }
 }
+
+#[test]
+fn the_elastic_anchor_state_advances_once_per_accepted_step() {
+    // Stance 1's forefoot roll with the stateful friction law: every accepted step's contact is
+    // the contact model's own stateful evaluation of that step's kinematics in sequence (the
+    // anchors advance once per accepted step, never in the Newton iterations or at a
+    // re-attachment), and the law really differs from the regularised Coulomb law.
+    let shank = read_csv("shank_right.csv");
+    let (first, last) = (900, 1300);
+    let anchor = FrictionLaw::ElasticAnchor(crate::contact::ElasticAnchor { static_coefficient: 0.8, kinetic_coefficient: 0.6, stiffness: 2e5, damping: 500.0 });
+    let coulomb = FrictionLaw::CoulombViscous { coulomb: 0.6, viscous: 0.0, transition_velocity: 0.05 };
+    let settings = IntegratorSettings { max_step: 5e-4, tolerance: f64::INFINITY, ..Default::default() };
+    let run = |friction: FrictionLaw| {
+        let contact = ContactModel::new(crate::contact::sphere_preset("foot-model-paper-9").unwrap(), NormalLaw::HuntCrossley { stiffness: 2e6, exponent: 1.5, damping: 1e6 }, friction, floor(0.012), 1.0).unwrap();
+        let model = FootModel::new(parameters(MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 }, settings, Formulation::Minimal), contact).unwrap();
+        let time = &shank["time"];
+        let segment = |k: usize| Hermite { start: time[k], end: time[k + 1], a: trial_sample(&shank, k), b: trial_sample(&shank, k + 1) };
+        let mut foot = FootDynamics::new(model, time[first], &segment(first), shank["mtp_angle"][first], shank["mtp_speed"][first]).unwrap();
+        let mut states = vec![(foot.outputs(), *foot.contact())];
+        for k in first..last {
+            foot.advance(&segment(k), time[k + 1]).unwrap();
+            states.push((foot.outputs(), *foot.contact()));
+        }
+        (foot.model.contact.clone(), states, foot.integrator.statistics.steps)
+    };
+    let (model, states, steps) = run(anchor);
+    assert_eq!(steps as usize, last - first, "one internal step per sample");
+    let mut replay = crate::contact::ContactState::default();
+    let mut result = ContactResult::default();
+    let mut sliding = 0;
+    for (o, contact) in &states {
+        model.evaluate_stateful(&crate::contact::FootKinematics { hindfoot: o.hindfoot, toes: o.toes }, &mut replay, &mut result);
+        assert_eq!(result, *contact);
+        sliding += replay.anchors.iter().filter(|a| a.attached && a.sliding).count();
+    }
+    let sticking = states.len() * 9 - sliding;
+    assert!(sliding > 0 && sticking > 0, "the stance has both sticking and sliding spheres ({sliding} sliding)");
+    let (_, coulomb_states, _) = run(coulomb);
+    let difference = states.iter().zip(&coulomb_states).map(|(a, b)| (a.1.toes.force - b.1.toes.force).norm()).fold(0.0, f64::max);
+    assert!(difference > 1.0, "the anchor law changes the toes' forces (by up to {difference} N)");
+}
+
+#[test]
+fn the_natural_formulation_refuses_the_stateful_friction_law() {
+    let anchor = FrictionLaw::ElasticAnchor(crate::contact::ElasticAnchor { static_coefficient: 0.8, kinetic_coefficient: 0.6, stiffness: 2e5, damping: 500.0 });
+    let contact = ContactModel::new(crate::contact::sphere_preset("foot-model-paper-9").unwrap(), NormalLaw::HuntCrossley { stiffness: 2e6, exponent: 1.5, damping: 1e6 }, anchor, floor(0.0), 1.0).unwrap();
+    let error = FootModel::new(parameters(MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 }, IntegratorSettings::default(), Formulation::Natural), contact).unwrap_err();
+    assert!(error.message.contains("elastic-anchor") && error.message.contains("minimal"), "{}", error.message);
+}

@@ -296,6 +296,40 @@ mod tests {
     }
 
     #[test]
+    fn the_elastic_anchor_law_is_carried_in_the_state() {
+        // The stateful friction law in the dynamics mode: its anchors are part of the FMU state,
+        // so a restored copy continues bit-identically.
+        let mut e = Engine::new();
+        e.set_integers(&[vr("mode"), vr("contact.friction_law")], &[super::DYNAMICS, 4]).unwrap();
+        e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.05]).unwrap();
+        e.setup_experiment(0.0, Some(1.0)).unwrap();
+        e.exit_initialization().unwrap();
+        let step = |e: &mut Engine, k: usize| {
+            let t = 0.002 * k as f64;
+            e.set_reals(&[vr("knee.position.x")], &[0.05 * t]).unwrap();
+            e.do_step(t, 0.002).unwrap();
+        };
+        for k in 0..40 {
+            step(&mut e, k);
+        }
+        assert!(e.get_real(vr("toes.force.y")).unwrap() > 1.0, "the toes are on the floor");
+        let (mut copy, _) = saved_state::decode(&saved_state::encode(&e, 0)).unwrap();
+        for k in 40..80 {
+            step(&mut e, k);
+            step(&mut copy, k);
+        }
+        for name in ["mtp.angle", "grf.force.x", "toes.force.x", "knee.moment.z", "energy.dissipated_friction"] {
+            assert_eq!(e.get_real(vr(name)).unwrap().to_bits(), copy.get_real(vr(name)).unwrap().to_bits(), "{name}");
+        }
+        // The natural coordinates take the stateless laws only, and say so.
+        let mut n = Engine::new();
+        n.set_integers(&[vr("mode"), vr("contact.friction_law"), vr("dynamics.formulation")], &[super::DYNAMICS, 4, 2]).unwrap();
+        n.setup_experiment(0.0, None).unwrap();
+        let message = n.exit_initialization().unwrap_err().message;
+        assert!(message.contains("elastic-anchor"), "{message}");
+    }
+
+    #[test]
     fn the_step_mean_is_the_impulse_over_the_step() {
         // The knee moves with its velocity input, so one long step and many short ones follow
         // the same drive: their impulses agree (to 4e-10 here), while the end
