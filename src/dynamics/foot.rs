@@ -14,7 +14,9 @@
 //! the rotation by the ankle angle about a), with velocities and accelerations from the
 //! inputs' derivatives. They are eliminated (see [`super::system`]): the free system is the
 //! toes' T and t, 6 coordinates under 5 rigid-body constraints, one degree of freedom (the MTP
-//! angle), integrated by [`super::integrator`].
+//! angle), integrated by [`super::integrator`] ([`Formulation::Natural`]), or that degree of
+//! freedom alone by [`super::minimal_coordinate`] ([`Formulation::Minimal`], the default).
+//! [`FootDynamics`] holds either state and gives the same outputs for both.
 //!
 //! Frames follow OpenSim (`foot_chain_right.json`): the shank frame is `tibia`, the hindfoot
 //! frame `calcn` (with the welded talus), the toes frame `toes` with its origin at the MTP

@@ -47,15 +47,13 @@ pub struct MtpState {
 #[derive(Debug, Clone, Copy)]
 pub struct DrivenHindfoot {
     shank: RigidMotion,
+    /// The hindfoot's motion, and its origin's pose and twist (what the contact model takes).
     motion: RigidMotion,
     pub hindfoot: SegmentKinematics,
-    orientation: Quaternion,
     /// MTP centre M: position, velocity, acceleration.
     mtp: (Vec3, Vec3, Vec3),
     /// MTP axis in ground axes.
     axis: Vec3,
-    omega: Vec3,
-    alpha: Vec3,
 }
 
 /// The toes' mass properties about the MTP, for the scalar equation.
@@ -106,11 +104,8 @@ impl ToesEquation {
             shank: *shank,
             motion: *hindfoot,
             hindfoot: SegmentKinematics { position: origin, orientation, velocity, angular_velocity: hindfoot.omega },
-            orientation,
             mtp,
             axis: hindfoot.rotation * self.axis_in_hindfoot.into_inner(),
-            omega: hindfoot.omega,
-            alpha: hindfoot.alpha,
         }
     }
 
@@ -118,15 +113,15 @@ impl ToesEquation {
     pub fn toes_kinematics(&self, frame: &DrivenHindfoot, angle: f64, speed: f64) -> SegmentKinematics {
         SegmentKinematics {
             position: frame.mtp.0,
-            orientation: frame.orientation * Quaternion::from_axis_angle(&self.axis_in_hindfoot, angle) * self.toes_in_hindfoot,
+            orientation: frame.hindfoot.orientation * Quaternion::from_axis_angle(&self.axis_in_hindfoot, angle) * self.toes_in_hindfoot,
             velocity: frame.mtp.1,
-            angular_velocity: frame.omega + frame.axis * speed,
+            angular_velocity: frame.motion.omega + frame.axis * speed,
         }
     }
 
     /// The toes' angular acceleration for θ̈.
     pub fn toes_angular_acceleration(&self, frame: &DrivenHindfoot, speed: f64, acceleration: f64) -> Vec3 {
-        frame.alpha + frame.omega.cross(&frame.axis) * speed + frame.axis * acceleration
+        frame.motion.alpha + frame.motion.omega.cross(&frame.axis) * speed + frame.axis * acceleration
     }
 
     /// Spring–damper moment on the toes about the axis, N·m.
