@@ -8,6 +8,7 @@
 //! | `binaries/linux64/FootContact.so` | the cdylib (`libfootcontact.so`), mode 0755 |
 //! | `documentation/index.html` | [`documentation::documentation_html`], mode 0644 |
 //! | `modelDescription.xml` | [`model_description::xml::model_description_xml`], mode 0644 |
+//! | `resources/foot-types/{normal,flat,cavus}.json` | [`FOOT_TYPE_FILES`]: the foot-model paper's foot types as `parameters.file` sets, mode 0644 |
 //!
 //! The archive is reproducible: entries in sorted order, the zip epoch (1980-01-01 00:00) as
 //! every timestamp, fixed permissions and `System::Unix`, deflate at a fixed level, no extra
@@ -29,6 +30,14 @@ pub const FMU_BINARY_ENTRY: &str = "binaries/linux64/FootContact.so";
 pub const FMU_DOCUMENTATION_ENTRY: &str = "documentation/index.html";
 /// Path of the model description inside the FMU.
 pub const FMU_MODEL_DESCRIPTION_ENTRY: &str = "modelDescription.xml";
+/// The foot-model paper's foot types as parameter files (`data/foot-types/`, checked against
+/// the library's presets by `tests/foot_type_files.rs`), packed under `resources/` so that
+/// `parameters.file = "foot-types/flat.json"` selects one.
+pub const FOOT_TYPE_FILES: [(&str, &str); 3] = [
+    ("resources/foot-types/cavus.json", include_str!("../../data/foot-types/cavus.json")),
+    ("resources/foot-types/flat.json", include_str!("../../data/foot-types/flat.json")),
+    ("resources/foot-types/normal.json", include_str!("../../data/foot-types/normal.json")),
+];
 /// File name of the FMU written by [`build_fmu`] (under `<target dir>/fmu/`).
 pub const FMU_FILE_NAME: &str = "FootContact.fmu";
 /// The cargo package whose cdylib is the FMU binary, and the file cargo makes of it.
@@ -101,6 +110,7 @@ pub fn fmu_entries(so: &[u8]) -> Vec<(&'static str, Vec<u8>, u32)> {
         (FMU_DOCUMENTATION_ENTRY, documentation::documentation_html().into_bytes(), 0o644),
         (FMU_MODEL_DESCRIPTION_ENTRY, model_description::xml::model_description_xml().into_bytes(), 0o644),
     ];
+    entries.extend(FOOT_TYPE_FILES.map(|(name, text)| (name, text.as_bytes().to_vec(), 0o644)));
     entries.sort_by(|a, b| a.0.cmp(b.0));
     entries
 }
@@ -175,13 +185,10 @@ mod tests {
         let names: Vec<String> = (0..archive.len()).map(|i| archive.by_index(i).unwrap().name().unwrap().into_owned()).collect();
         let mut sorted = names.clone();
         sorted.sort();
-        assert_eq!(names.len(), 3);
+        assert_eq!(names.len(), 3 + FOOT_TYPE_FILES.len());
         assert_eq!(names, sorted, "entries in sorted order");
-        let expected = [
-            (FMU_BINARY_ENTRY, 0o755),
-            (FMU_DOCUMENTATION_ENTRY, 0o644),
-            (FMU_MODEL_DESCRIPTION_ENTRY, 0o644),
-        ];
+        let mut expected = vec![(FMU_BINARY_ENTRY, 0o755), (FMU_DOCUMENTATION_ENTRY, 0o644), (FMU_MODEL_DESCRIPTION_ENTRY, 0o644)];
+        expected.extend(FOOT_TYPE_FILES.map(|(name, _)| (name, 0o644)));
         for (name, mode) in expected {
             let mut f = archive.by_name(name).unwrap_or_else(|_| panic!("{name} missing"));
             assert_eq!(f.unix_mode().map(|m| m & 0o777), Some(mode), "{name}");
@@ -195,7 +202,8 @@ mod tests {
                 FMU_MODEL_DESCRIPTION_ENTRY => {
                     assert_eq!(content, model_description::xml::model_description_xml().into_bytes())
                 }
-                _ => assert!(String::from_utf8(content).unwrap().contains("<html")),
+                FMU_DOCUMENTATION_ENTRY => assert!(String::from_utf8(content).unwrap().contains("<html")),
+                foot_type => assert_eq!(content, FOOT_TYPE_FILES.iter().find(|f| f.0 == foot_type).expect("a foot type file").1.as_bytes()),
             }
         }
         std::fs::remove_dir_all(dir).unwrap();

@@ -144,3 +144,34 @@ def test_the_formulations_agree_and_output_derivatives_follow_the_motion(fmu_pat
     for i, name in enumerate(names):
         scale = np.abs(natural[:, i]).max()
         assert np.abs(minimal[:, i] - natural[:, i]).max() < 1e-4 * scale, name
+
+
+def test_the_foot_type_parameter_files_in_the_resources(fmu_path, unzipdir, shank):
+    """parameters.file = "foot-types/<type>.json" (resolved against the FMU's resources/): the
+    paper's three foot types on stance 1; the stiffer cavus foot peaks highest, the flat lowest
+    (as `footcontact dynamics` plots them)."""
+    first, last = 134, 1647
+    peaks = {}
+    for foot in ('flat', 'normal', 'cavus'):
+        md = read_model_description(str(fmu_path))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir), modelIdentifier=md.coSimulation.modelIdentifier, instanceName=foot)
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=float(shank['time'][first]))
+        fmu.enterInitializationMode()
+        fmu.setString([vr['parameters.file']], [f'foot-types/{foot}.json'])
+        fmu.setInteger([vr['mode']], [2])
+        fmu.setReal([vr['floor.height'], vr['mtp.start_angle'], vr['mtp.start_speed']],
+                    [PAPER['floor.height'], float(shank['mtp_angle'][first]), float(shank['mtp_speed'][first])])
+        set_inputs(fmu, vr, shank, first)
+        fmu.exitInitializationMode()
+        fy = []
+        for k in range(first, last, 4):
+            set_inputs(fmu, vr, shank, k)
+            fmu.doStep(currentCommunicationPoint=float(shank['time'][k]), communicationStepSize=float(shank['time'][k + 4] - shank['time'][k]))
+            fy.append(fmu.getReal([vr['grf.force.y']])[0])
+        fmu.terminate()
+        fmu.freeInstance()
+        peaks[foot] = max(fy)
+    assert peaks['flat'] < peaks['normal'] < peaks['cavus'], peaks
+    assert 600 < peaks['normal'] < 1500, peaks

@@ -20,6 +20,8 @@ def test_archive_layout(fmu_path):
     assert "modelDescription.xml" in names
     assert "binaries/linux64/FootContact.so" in names
     assert "documentation/index.html" in names
+    # The foot-model paper's foot types as parameters.file sets (relative to resources/).
+    assert {f"resources/foot-types/{t}.json" for t in ("normal", "flat", "cavus")} <= names
 
 
 def test_fmi_version_co_simulation_and_identifier(model_description):
