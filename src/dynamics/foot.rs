@@ -574,6 +574,17 @@ impl Coordinates {
     }
 }
 
+impl FootOutputs {
+    /// Every value finite (the contact result's not included).
+    pub fn is_finite(&self) -> bool {
+        let v = |x: &Vec3| x.iter().all(|c| c.is_finite());
+        let k = |s: &SegmentKinematics| v(&s.position) && v(&s.velocity) && v(&s.angular_velocity) && s.orientation.coords.iter().all(|c| c.is_finite());
+        let d = &self.dissipated;
+        let scalars = [self.mtp_angle, self.mtp_speed, self.mtp_moment, self.constraint_residual, self.kinetic_energy, self.spring_energy, self.contact_energy, d.contact, d.friction, d.mtp];
+        k(&self.shank) && k(&self.hindfoot) && k(&self.toes) && v(&self.knee_force) && v(&self.knee_moment) && scalars.iter().all(|x| x.is_finite())
+    }
+}
+
 /// A state the FMU can save and restore: the integrated state, the step size and the energy
 /// totals (with the powers of the last accepted step, for the trapezoidal sums).
 #[derive(Debug, Clone, PartialEq)]

@@ -29,7 +29,7 @@ use model_description::{Axis, Causality, DynamicsKey, Key, QuaternionPart, Segme
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
 use crate::dynamics::{DriveSample, FootOutputs};
 
-use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
+use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, non_finite_output as non_finite_dynamics_output, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, non_finite_output, output_boolean, output_integer, output_real, Wrenches};
 use super::parameter_file::{resolve, ParameterFile};
@@ -474,7 +474,7 @@ impl Engine {
         if !self.result_is_current && self.dynamics.is_some() {
             let sample = self.drive_sample()?;
             let outputs = self.dynamics.as_ref().expect("checked").outputs_for(&sample)?;
-            self.check_finite(&outputs.contact)?;
+            self.check_dynamics_finite(&outputs)?;
             self.result = outputs.contact;
             self.dynamics_outputs = Some(outputs);
             self.result_is_current = true;
@@ -494,13 +494,28 @@ impl Engine {
     /// Inputs far outside a foot's range overflow the force laws: refused, never ±inf or NaN out.
     fn check_finite(&self, result: &ContactResult) -> Result<(), EngineError> {
         let Some((name, value)) = non_finite_output(result) else { return Ok(()) };
-        let (input, x) = inputs()
+        let (input, x) = self.largest_input();
+        Err(EngineError::new(format!(
+            "{name} = {value:?}: the contact forces overflow for these inputs, far outside a foot's range (largest: {input} = {x:?})"
+        )))
+    }
+
+    /// The input of the largest magnitude (name, value), for overflow messages.
+    fn largest_input(&self) -> (&'static str, f64) {
+        inputs()
             .vrs
             .iter()
             .map(|&vr| (model_description::variables()[vr as usize].name.as_str(), self.store.real_at(vr)))
-            .fold(("", 0.0_f64), |a, b| if b.1.abs() > a.1.abs() { b } else { a });
+            .fold(("", 0.0_f64), |a, b| if b.1.abs() > a.1.abs() { b } else { a })
+    }
+
+    /// As [`Engine::check_finite`] for everything the dynamics mode outputs.
+    fn check_dynamics_finite(&self, outputs: &FootOutputs) -> Result<(), EngineError> {
+        self.check_finite(&outputs.contact)?;
+        let Some((name, value)) = non_finite_dynamics_output(outputs) else { return Ok(()) };
+        let (input, x) = self.largest_input();
         Err(EngineError::new(format!(
-            "{name} = {value:?}: the contact forces overflow for these inputs, far outside a foot's range (largest: {input} = {x:?})"
+            "{name} = {value:?}: the chain's loads overflow for these inputs, far outside a foot's range (largest: {input} = {x:?})"
         )))
     }
 
@@ -720,8 +735,8 @@ impl Engine {
     fn dynamics_output_derivatives(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), EngineError> {
         let sample = self.drive_sample()?;
         let [behind, ahead] = self.dynamics.as_ref().expect("dynamics mode").outputs_around(&sample, OUTPUT_DERIVATIVE_STEP)?;
-        self.check_finite(&ahead.contact)?;
-        self.check_finite(&behind.contact)?;
+        self.check_dynamics_finite(&ahead)?;
+        self.check_dynamics_finite(&behind)?;
         let mut derivatives = Vec::with_capacity(vrs.len());
         for &vr in vrs {
             let v = variable(vr)?;
@@ -746,7 +761,14 @@ impl Engine {
         let dynamics = self.dynamics.as_mut().expect("dynamics mode");
         let undo = dynamics.undo_point();
         let stepped = dynamics.step(current, &sample, step).map(|mean| (mean, dynamics.foot.outputs()));
-        let (mean, outputs) = match stepped.and_then(|(mean, outputs)| self.check_finite(&outputs.contact).map(|()| (mean, outputs))) {
+        let checked = match stepped {
+            Ok((mean, outputs)) => self.check_dynamics_finite(&outputs).map(|()| (mean, outputs)),
+            Err(e) => {
+                let (input, x) = self.largest_input();
+                Err(EngineError::new(format!("{} (largest input: {input} = {x:?})", e.message)))
+            }
+        };
+        let (mean, outputs) = match checked {
             Ok(x) => x,
             Err(e) => {
                 self.dynamics.as_mut().expect("dynamics mode").undo(undo);

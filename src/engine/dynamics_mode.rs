@@ -205,6 +205,22 @@ impl DynamicsMode {
     }
 }
 
+/// The first Real output of the dynamics mode's own (not the contact's) that is not a finite
+/// number, with its value.
+pub fn non_finite_output(o: &FootOutputs) -> Option<(&'static str, f64)> {
+    if o.is_finite() {
+        return None;
+    }
+    model_description::variables()
+        .iter()
+        .filter(|v| v.causality == model_description::Causality::Output && v.var_type == model_description::VariableType::Real)
+        .filter_map(|v| match v.key {
+            Key::Dynamics(key) => Some((v.name.as_str(), output_real(key, o))),
+            _ => None,
+        })
+        .find(|(_, x)| !x.is_finite())
+}
+
 fn kinematic(k: &SegmentKinematics, key: DynamicsKey) -> Option<f64> {
     Some(match key {
         DynamicsKey::ComputedPosition(_, a) => k.position[a.index()],
@@ -401,6 +417,47 @@ mod tests {
             let change = (-3.0 * before[i] + 4.0 * after[0][i] - after[1][i]) / (2.0 * h);
             println!("{name}: derivative {:e}, from the steps {change:e}", rates[i]);
             assert!((change - rates[i]).abs() < 1e-4 * rates[i].abs().max(1e-3), "{name}: derivative {} vs the steps' {change}", rates[i]);
+        }
+    }
+
+    #[test]
+    fn huge_driving_inputs_give_finite_outputs_or_a_clear_error() {
+        // Far outside a foot's range the chain's inertial loads overflow: every Real output is
+        // then refused naming itself (or the step fails naming the largest input), never ±inf
+        // or NaN; the instance stays usable.
+        let cases = [("knee.velocity.x", 1e300), ("knee.position.y", -1e300), ("knee.position.y", 1e300), ("shank.angular_velocity.z", 1e200), ("ankle.speed", 1e300)];
+        let outputs: Vec<u32> = model_description::variables()
+            .iter()
+            .filter(|v| v.causality == model_description::Causality::Output && v.var_type == model_description::VariableType::Real)
+            .map(|v| v.value_reference)
+            .collect();
+        for (name, value) in cases {
+            let mut e = dynamics_engine();
+            e.set_reals(&[vr(name)], &[value]).unwrap();
+            let check = |e: &mut Engine, when: &str| {
+                for &o in &outputs {
+                    match e.get_real(o) {
+                        Ok(x) => assert!(x.is_finite(), "{name} = {value:e}, {when}: output {o} = {x}"),
+                        Err(err) => assert!(err.message.contains("overflow") && err.message.contains(" = "), "{}", err.message),
+                    }
+                }
+            };
+            check(&mut e, "before the step");
+            let t = match e.do_step(0.0, 0.001) {
+                Ok(()) => {
+                    check(&mut e, "after the step");
+                    0.001
+                }
+                Err(err) => {
+                    assert!(err.message.contains(name), "{name}: {}", err.message);
+                    0.0
+                }
+            };
+            // Back in range, it steps again with finite outputs.
+            e.set_reals(&[vr(name)], &[if name == "knee.position.y" { 0.54 } else { 0.0 }]).unwrap();
+            e.do_step(t, 0.001).unwrap_or_else(|err| panic!("{name}: {}", err.message));
+            check(&mut e, "back in range");
+            assert!(e.get_real(vr("grf.force.y")).is_ok());
         }
     }
 
