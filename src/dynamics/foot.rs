@@ -590,8 +590,10 @@ impl FootOutputs {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DynamicsSnapshot {
     pub coordinates: Coordinates,
-    /// The stateful friction law's anchors (minimal formulation).
+    /// The stateful friction law's anchors (minimal formulation), and those the current contact
+    /// was evaluated from (the law moves a sliding anchor at each evaluation).
     pub anchors: ContactState,
+    pub contact_anchors: ContactState,
     pub step: f64,
     pub dissipation: Dissipation,
     pub powers: [f64; 3],
@@ -632,6 +634,24 @@ fn sample_from_values(v: &[f64]) -> DriveSample {
     }
 }
 
+/// Inverse of the anchor block of [`DynamicsSnapshot::to_values`].
+fn anchors_from_values(a: &[f64]) -> Result<ContactState, DynamicsError> {
+    let flag = |x: f64| match x {
+        0.0 => Ok(false),
+        1.0 => Ok(true),
+        other => Err(DynamicsError::new(format!("dynamics state: anchor flag {other} is not 0 or 1"))),
+    };
+    if !(a[0] >= 0.0 && a[0] <= f64::from(u32::MAX) && a[0].fract() == 0.0) {
+        return Err(DynamicsError::new(format!("dynamics state: contact set {} is not a 32-bit mask", a[0])));
+    }
+    let mut state = ContactState { in_contact: a[0] as u32, ..ContactState::default() };
+    for (k, anchor) in state.anchors.iter_mut().enumerate() {
+        let x = &a[1 + 5 * k..6 + 5 * k];
+        *anchor = Anchor { point: [x[0], x[1], x[2]], attached: flag(x[3])?, sliding: flag(x[4])? };
+    }
+    Ok(state)
+}
+
 impl DynamicsSnapshot {
     /// Flat values for serialisation: formulation tag, step, dissipation, powers, time, then
     /// q, q̇, q̈, λ (natural) or θ, θ̇, θ̈, the Newton tangent's stiffness and the drive sample
@@ -653,10 +673,12 @@ impl DynamicsSnapshot {
             Coordinates::Minimal(s) => {
                 v.extend([s.angle, s.speed, s.acceleration, s.stiffness]);
                 v.extend(sample_values(&s.sample));
-                v.push(f64::from(self.anchors.in_contact));
-                for a in &self.anchors.anchors {
-                    v.extend(a.point);
-                    v.extend([f64::from(u8::from(a.attached)), f64::from(u8::from(a.sliding))]);
+                for anchors in [&self.anchors, &self.contact_anchors] {
+                    v.push(f64::from(anchors.in_contact));
+                    for a in &anchors.anchors {
+                        v.extend(a.point);
+                        v.extend([f64::from(u8::from(a.attached)), f64::from(u8::from(a.sliding))]);
+                    }
                 }
             }
         }
@@ -667,7 +689,7 @@ impl DynamicsSnapshot {
     /// `m` constraints.
     pub fn from_values(values: &[f64], n: usize, m: usize) -> Result<Self, DynamicsError> {
         let tag = values.first().copied().unwrap_or(f64::NAN);
-        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 4 + SAMPLE_VALUES + ANCHOR_VALUES };
+        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 4 + SAMPLE_VALUES + 2 * ANCHOR_VALUES };
         if !(tag == NATURAL_TAG || tag == MINIMAL_TAG) {
             return Err(DynamicsError::new(format!("dynamics state: unknown formulation tag {tag}")));
         }
@@ -675,31 +697,21 @@ impl DynamicsSnapshot {
             return Err(DynamicsError::new(format!("dynamics state has {} values, this model needs {expected}", values.len())));
         }
         let time = values[8];
-        let mut anchors = ContactState::default();
+        let (mut anchors, mut contact_anchors) = (ContactState::default(), ContactState::default());
         let coordinates = if tag == NATURAL_TAG {
             let part = |k: usize, len: usize| DVector::from_column_slice(&values[HEADER + k..HEADER + k + len]);
             Coordinates::Natural(State { time, q: part(0, n), qd: part(n, n), qdd: part(2 * n, n), multipliers: part(3 * n, m) })
         } else {
             let v = &values[HEADER..];
             let a = &v[4 + SAMPLE_VALUES..];
-            let flag = |x: f64| match x {
-                0.0 => Ok(false),
-                1.0 => Ok(true),
-                other => Err(DynamicsError::new(format!("dynamics state: anchor flag {other} is not 0 or 1"))),
-            };
-            if !(a[0] >= 0.0 && a[0] <= f64::from(u32::MAX) && a[0].fract() == 0.0) {
-                return Err(DynamicsError::new(format!("dynamics state: contact set {} is not a 32-bit mask", a[0])));
-            }
-            anchors.in_contact = a[0] as u32;
-            for (k, anchor) in anchors.anchors.iter_mut().enumerate() {
-                let x = &a[1 + 5 * k..6 + 5 * k];
-                *anchor = Anchor { point: [x[0], x[1], x[2]], attached: flag(x[3])?, sliding: flag(x[4])? };
-            }
+            anchors = anchors_from_values(&a[..ANCHOR_VALUES])?;
+            contact_anchors = anchors_from_values(&a[ANCHOR_VALUES..])?;
             Coordinates::Minimal(MtpState { time, angle: v[0], speed: v[1], acceleration: v[2], stiffness: v[3], sample: sample_from_values(&v[4..]) })
         };
         Ok(DynamicsSnapshot {
             coordinates,
             anchors,
+            contact_anchors,
             step: values[1],
             dissipation: Dissipation { contact: values[2], friction: values[3], mtp: values[4] },
             powers: [values[5], values[6], values[7]],
@@ -720,8 +732,10 @@ pub struct FootDynamics {
     contact: ContactResult,
     /// The driven bodies at the current state (minimal formulation), derived from its sample.
     frame: Option<DrivenHindfoot>,
-    /// The stateful friction law's anchors as of the last accepted step (minimal formulation).
+    /// The stateful friction law's anchors as of the last accepted step (minimal formulation),
+    /// and those `contact` was evaluated from (for an exact restore).
     anchors: ContactState,
+    contact_anchors: ContactState,
 }
 
 struct ChainForcing<'a, D: Drive> {
@@ -800,11 +814,11 @@ impl FootDynamics {
         let mut integrator = Integrator::new(model.parameters.integrator)?;
         let mut contact = ContactResult::default();
         let mut anchors = ContactState::default();
-        let (coordinates, frame) = attached(&model, &mut integrator, drive, (time, mtp_angle, mtp_speed, f64::NAN), &anchors, &mut contact)?;
+        let (coordinates, frame) = attached(&model, &mut integrator, drive, (time, mtp_angle, mtp_speed, 0.0), &anchors, &mut contact)?;
         // The start is every touching sphere's onset: its anchor is set here.
         let speed = evaluate_contact(&model, &coordinates, frame.as_ref(), &mut anchors, &mut contact);
         let powers = dissipated_powers(&model, &contact, speed);
-        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact, frame, anchors })
+        Ok(FootDynamics { model, integrator, coordinates, dissipation: Dissipation::default(), powers, contact, frame, anchors, contact_anchors: ContactState::default() })
     }
 
     /// The state in natural coordinates (computed from the MTP angle in the minimal
@@ -850,6 +864,7 @@ impl FootDynamics {
                 }
             };
             // The accepted state's evaluation commits the anchors.
+            self.contact_anchors = self.anchors;
             let speed = evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.anchors, &mut self.contact);
             let powers = dissipated_powers(model, &self.contact, speed);
             self.dissipation.contact += 0.5 * h * (self.powers[0] + powers[0]);
@@ -919,7 +934,7 @@ impl FootDynamics {
         let (angle, speed) = (angle + tau * speed + 0.5 * tau * tau * acceleration, speed + tau * acceleration);
         let mut anchors = self.anchors;
         anchors.advance_floor(&model.contact.floor, tau);
-        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed, &anchors), sample, stiffness: f64::NAN };
+        let state = MtpState { time: time + tau, angle, speed, acceleration: minimal_coordinate::acceleration(model, &frame, angle, speed, &anchors), sample, stiffness: 0.0 };
         let mut contact = ContactResult::default();
         minimal_coordinate::evaluate_contact(model, &frame, &state, &mut anchors.clone(), &mut contact);
         let d = &self.dissipation;
@@ -934,17 +949,18 @@ impl FootDynamics {
     pub fn reattach(&mut self, drive: &impl Drive) -> Result<(), DynamicsError> {
         let model = &self.model;
         let (time, angle, speed, stiffness) = match &self.coordinates {
-            Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd), f64::NAN),
+            Coordinates::Natural(s) => (s.time, model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd), 0.0),
             Coordinates::Minimal(s) => (s.time, s.angle, s.speed, s.stiffness),
         };
         (self.coordinates, self.frame) = attached(model, &mut self.integrator, drive, (time, angle, speed, stiffness), &self.anchors, &mut self.contact)?;
         // The anchors stay those of the last accepted step (the re-attached pose stretches them).
+        self.contact_anchors = self.anchors;
         evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.anchors.clone(), &mut self.contact);
         Ok(())
     }
 
     pub fn snapshot(&self) -> DynamicsSnapshot {
-        DynamicsSnapshot { coordinates: self.coordinates.clone(), anchors: self.anchors, step: self.integrator.step, dissipation: self.dissipation, powers: self.powers }
+        DynamicsSnapshot { coordinates: self.coordinates.clone(), anchors: self.anchors, contact_anchors: self.contact_anchors, step: self.integrator.step, dissipation: self.dissipation, powers: self.powers }
     }
 
     pub fn restore(&mut self, snapshot: &DynamicsSnapshot) -> Result<(), DynamicsError> {
@@ -959,7 +975,7 @@ impl FootDynamics {
                 }
             }
             (Coordinates::Minimal(s), Formulation::Minimal) => {
-                if !([s.angle, s.speed, s.acceleration].iter().all(|x| x.is_finite()) && s.sample.is_finite() && !s.stiffness.is_infinite()) {
+                if !([s.angle, s.speed, s.acceleration].iter().all(|x| x.is_finite()) && s.sample.is_finite() && s.stiffness.is_finite()) {
                     return Err(DynamicsError::new("dynamics state holds a non-finite MTP angle, speed, acceleration or drive value"));
                 }
                 let norm = s.sample.shank_orientation.quaternion().norm();
@@ -981,7 +997,8 @@ impl FootDynamics {
             Coordinates::Natural(_) => None,
         };
         self.anchors = snapshot.anchors;
-        evaluate_contact(&self.model, &self.coordinates, self.frame.as_ref(), &mut self.anchors.clone(), &mut self.contact);
+        self.contact_anchors = snapshot.contact_anchors;
+        evaluate_contact(&self.model, &self.coordinates, self.frame.as_ref(), &mut self.contact_anchors.clone(), &mut self.contact);
         Ok(())
     }
 }

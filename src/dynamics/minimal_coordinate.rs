@@ -19,7 +19,7 @@
 //! It is integrated with the same trapezoidal rule, error estimate and step control as the
 //! natural coordinates ([`super::integrator`]); the Newton iteration is scalar, its tangent
 //! carried from the last step (its inertia part 4 I_m / h² exact for the new h; a finite
-//! difference before the first step or when it fails), then secant updates. Nothing is
+//! difference when that fails), then secant updates. Nothing is
 //! assembled or factorised, so a step costs two or three evaluations of the toes' three
 //! spheres. The two formulations are independent derivations of the same dynamics and are
 //! checked against each other (`the_minimal_and_natural_formulations_agree`).
@@ -38,8 +38,9 @@ pub struct MtpState {
     pub speed: f64,
     pub acceleration: f64,
     pub sample: DriveSample,
-    /// The last step's Newton tangent without its inertia part, J − 4 I_m / h² (N·m/rad; NaN
-    /// before the first step): the next step starts from it instead of a finite difference.
+    /// The last step's Newton tangent without its inertia part, J − 4 I_m / h² (N·m/rad; 0
+    /// before the first step: the inertia part alone): the next step starts from it instead of
+    /// a finite difference.
     pub stiffness: f64,
 }
 

@@ -67,7 +67,7 @@ pub struct Engine {
     /// du/dt of the Real inputs, in [`inputs()`] order (0: held).
     pub(super) input_slopes: [f64; INPUT_COUNT],
     result: ContactResult,
-    result_is_current: bool,
+    pub(super) result_is_current: bool,
     /// The wrenches averaged over the last step; None before the first step.
     pub(super) step_mean: Option<Wrenches>,
     contact_events: Vec<ContactEvent>,
@@ -80,6 +80,9 @@ pub struct Engine {
     pub(super) dynamics: Option<DynamicsMode>,
     /// Its outputs for the current point and inputs (with `result`).
     dynamics_outputs: Option<FootOutputs>,
+    /// Those outputs are the integrated state's own, from the last step (not re-attached to
+    /// inputs set since): what a saved state must reproduce.
+    pub(super) outputs_integrated: bool,
     // --- end issue 3
 }
 
@@ -180,6 +183,7 @@ impl Engine {
             resource_dir: None,
             dynamics: None,
             dynamics_outputs: None,
+            outputs_integrated: false,
         }
     }
 
@@ -198,18 +202,27 @@ impl Engine {
         step_mean: Option<Wrenches>,
         time: f64,
         stop_time: Option<f64>,
-        dynamics: Option<&[f64]>,
+        dynamics: Option<(&[f64], bool)>,
     ) -> Result<Engine, EngineError> {
         let model = match phase {
             SetPhase::Stepping => Some(contact_model(&store)?),
             SetPhase::Configuring => None,
         };
-        let dynamics = match (&model, dynamics) {
-            (Some(m), Some(values)) => Some(DynamicsMode::restored(&store, foot_model(&store, m.clone())?, values)?),
+        let (dynamics, outputs_integrated) = match (&model, dynamics) {
+            (Some(m), Some((values, integrated))) => (Some(DynamicsMode::restored(&store, foot_model(&store, m.clone())?, values)?), integrated),
             (Some(_), None) if is_dynamics(&store) => return Err(EngineError::new("mode = dynamics but the state holds no dynamics state")),
-            _ => None,
+            _ => (None, false),
         };
-        Ok(Engine { store, phase, model, contact_state, input_slopes, step_mean, time, stop_time, dynamics, ..Engine::new() })
+        let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, time, stop_time, dynamics, ..Engine::new() };
+        if outputs_integrated {
+            // As saved: the outputs of the last step's end, not re-attached to the inputs.
+            let outputs = engine.dynamics.as_ref().expect("restored above").foot.outputs();
+            engine.result = outputs.contact;
+            engine.dynamics_outputs = Some(outputs);
+            engine.result_is_current = true;
+            engine.outputs_integrated = true;
+        }
+        Ok(engine)
     }
 
     pub fn time(&self) -> f64 {
@@ -292,7 +305,7 @@ impl Engine {
             parameters |= v.causality == Causality::Parameter;
             previous.push((vr, T::read(&self.store, vr)));
         }
-        let slopes = self.input_slopes;
+        let (slopes, was_current) = (self.input_slopes, self.result_is_current);
         for (&vr, value) in vrs.iter().zip(values) {
             T::write(&mut self.store, vr, value);
             self.hold(vr);
@@ -320,7 +333,10 @@ impl Engine {
                     for (vr, old) in previous.into_iter().rev() {
                         T::write(&mut self.store, vr, old.borrow());
                     }
+                    // Nothing changed: the outputs stay those computed before (in the dynamics
+                    // mode the last step's, which a recomputation would re-attach).
                     self.input_slopes = slopes;
+                    self.result_is_current = was_current;
                     Err(e)
                 }
             },
@@ -478,6 +494,7 @@ impl Engine {
             self.result = outputs.contact;
             self.dynamics_outputs = Some(outputs);
             self.result_is_current = true;
+            self.outputs_integrated = false;
         }
         if !self.result_is_current {
             self.contact_model()?;
@@ -778,6 +795,7 @@ impl Engine {
         self.result = outputs.contact;
         self.step_mean = Some(mean);
         self.dynamics_outputs = Some(outputs);
+        self.outputs_integrated = true;
         self.contact_events.clear();
         self.finish_step(current, step, end_inputs);
         Ok(())

@@ -5,7 +5,7 @@
 //! the step-averaged outputs of the last step, and the mode's own state. The contact model is
 //! rebuilt from the parameters, so a restored instance continues bit-identically.
 //!
-//! # Byte format, version 1 (all integers little-endian)
+//! # Byte format, version 2 (all integers little-endian)
 //!
 //! | offset | size | field |
 //! | --- | --- | --- |
@@ -41,7 +41,9 @@ use super::variables::StoredValues;
 use super::{Engine, EngineError, SetPhase, VariableStore};
 
 pub const MAGIC: [u8; 8] = *b"FCSTATE\0";
-pub const FORMAT_VERSION: u16 = 1;
+/// 2: the dynamics variant carries `outputs_integrated` (and its chain the minimal
+/// formulation's state); version-1 states are refused by name.
+pub const FORMAT_VERSION: u16 = 2;
 const GUID_LEN: usize = 38;
 const HEADER_LEN: usize = 16 + GUID_LEN;
 const CRC_LEN: usize = 4;
@@ -75,7 +77,9 @@ enum Mode {
     /// Knee, shank and ankle in: the contact state and the integrated chain (time, step size,
     /// dissipated energies, coordinates, velocities, accelerations and multipliers; see
     /// `DynamicsSnapshot::to_values`).
-    Dynamics { contact: ContactModeState, chain: Vec<f64> },
+    /// `outputs_integrated`: the outputs were the last step's end (not yet re-attached to
+    /// inputs set since); the restored instance gives the same.
+    Dynamics { contact: ContactModeState, chain: Vec<f64>, outputs_integrated: bool },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,7 +113,7 @@ pub fn encode(engine: &Engine, lifecycle: u8) -> Vec<u8> {
             let contact = ContactModeState { anchors: engine.contact_state.anchors.to_vec(), in_contact: engine.contact_state.in_contact };
             match &engine.dynamics {
                 None => Mode::Contact(contact),
-                Some(d) => Mode::Dynamics { contact, chain: d.snapshot_values() },
+                Some(d) => Mode::Dynamics { contact, chain: d.snapshot_values(), outputs_integrated: engine.result_is_current && engine.outputs_integrated },
             }
         },
     };
@@ -168,9 +172,9 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
     let Body { common, mode } = body;
     let (contact, chain) = match mode {
         Mode::Contact(contact) => (contact, None),
-        Mode::Dynamics { contact, chain } => (contact, Some(chain)),
+        Mode::Dynamics { contact, chain, outputs_integrated } => (contact, Some((chain, outputs_integrated))),
     };
-    if chain.as_ref().is_some_and(|c| c.iter().any(|x| !x.is_finite())) {
+    if chain.as_ref().is_some_and(|c| c.0.iter().any(|x| !x.is_finite())) {
         return Err(error("a value of the dynamics state is not finite"));
     }
     let store = VariableStore::from_stored_values(&common.values).map_err(|e| error(e.message))?;
@@ -211,7 +215,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
         common.step_mean,
         common.time,
         common.stop_time,
-        chain.as_deref(),
+        chain.as_ref().map(|(values, integrated)| (values.as_slice(), *integrated)),
     )
     .map_err(|e| error(format!("its parameters do not make a valid model: {}", e.message)))
 }
