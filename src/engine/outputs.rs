@@ -125,17 +125,16 @@ pub fn output_boolean(key: Key, r: &ContactResult) -> bool {
 /// foot's range (a sphere 1e300 m deep, a slip of 1e150 m/s) overflow the force laws; the FMU
 /// refuses them instead of handing out ±inf or NaN.
 pub fn non_finite_output(r: &ContactResult) -> Option<(&'static str, f64)> {
-    // x − x is 0 for every finite x and NaN otherwise, and a sum of zeros cannot overflow.
-    let zero = |v: &crate::contact::Vec3| (v.x - v.x) + (v.y - v.y) + (v.z - v.z);
+    let finite = |v: &crate::contact::Vec3| v.x.is_finite() & v.y.is_finite() & v.z.is_finite();
     let g = &r.ground;
-    let mut probe = (g.free_moment - g.free_moment) + zero(&g.force) + zero(&g.moment) + zero(&g.cop);
-    probe += zero(&r.hindfoot.force) + zero(&r.hindfoot.moment) + zero(&r.toes.force) + zero(&r.toes.moment);
+    let mut all = g.free_moment.is_finite() & finite(&g.force) & finite(&g.moment) & finite(&g.cop);
+    all &= finite(&r.hindfoot.force) & finite(&r.hindfoot.moment) & finite(&r.toes.force) & finite(&r.toes.moment);
     for s in r.sphere_results() {
         let f = &s.friction;
-        probe += (s.contact.penetration - s.contact.penetration) + (s.contact.penetration_rate - s.contact.penetration_rate);
-        probe += (s.normal_force - s.normal_force) + zero(&f.force) + (f.coulomb - f.coulomb) + (f.stribeck - f.stribeck) + (f.viscous - f.viscous);
+        all &= s.contact.penetration.is_finite() & s.contact.penetration_rate.is_finite() & s.normal_force.is_finite();
+        all &= finite(&f.force) & f.coulomb.is_finite() & f.stribeck.is_finite() & f.viscous.is_finite();
     }
-    if probe == 0.0 {
+    if all {
         return None;
     }
     variables()

@@ -6,6 +6,11 @@
 //! the instance stays in the state it was in (so a master may correct the input and go on, or
 //! `fmi2Reset`, or free the instance).
 
+// The exported functions are called from C with the pointers the standard defines; each one is
+// checked (NULL, lengths) before use. Marking them `unsafe fn` would not change what a C host
+// can pass.
+#![allow(clippy::not_unsafe_ptr_arg_deref)]
+
 mod component;
 mod fmu_state;
 mod resource_uri;
