@@ -154,9 +154,10 @@ fn vr(name: &str) -> u32 {
 }
 
 /// One stance through the fmi2 functions in `mode = dynamics` with the paper's model (as the
-/// README's FMU example), communication every `stride` samples, `dynamics.max_step` = `max_step`.
-/// Returns the peak vertical GRF and the wall time of the stepping loop alone.
-fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> (f64, f64) {
+/// README's FMU example), communication every `stride` samples, `dynamics.max_step` and
+/// `dynamics.tolerance` = `integration`. Returns the peak vertical GRF, the wall time of the
+/// stepping loop alone and the internal steps.
+fn fmu_stance(trial: &Trial, stride: usize, integration: (f64, f64)) -> (f64, f64, i32) {
     let callbacks = Fmi2CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
     let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
@@ -172,7 +173,8 @@ fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> (f64, f64) {
         (vr("normal.hunt_crossley.stiffness"), 4.0e4),
         (vr("normal.hunt_crossley.damping"), 1.0e3),
         (vr("floor.height"), FLOOR),
-        (vr("dynamics.max_step"), max_step),
+        (vr("dynamics.max_step"), integration.0),
+        (vr("dynamics.tolerance"), integration.1),
         (vr("mtp.start_angle"), trial.mtp.0),
         (vr("mtp.start_speed"), trial.mtp.1),
     ];
@@ -196,11 +198,13 @@ fn fmu_stance(trial: &Trial, stride: usize, max_step: f64) -> (f64, f64) {
         peak = peak.max(out[1]);
     }
     let stepping = started.elapsed().as_secs_f64();
+    let mut steps = 0;
+    ok(fmi2::fmi2GetInteger(c, &vr("dynamics.steps"), 1, &mut steps));
     fmi2::fmi2FreeInstance(c);
-    (peak, stepping)
+    (peak, stepping, steps)
 }
 
-fn report_fmu(trial: &Trial, name: &str, stride: usize, max_step: f64) {
+fn report_fmu(trial: &Trial, name: &str, stride: usize, integration: (f64, f64)) {
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -208,22 +212,22 @@ fn report_fmu(trial: &Trial, name: &str, stride: usize, max_step: f64) {
     let runs: Vec<(f64, f64)> = (0..21)
         .map(|_| {
             let started = Instant::now();
-            let (_, stepping) = black_box(fmu_stance(trial, stride, max_step));
+            let (_, stepping, _) = black_box(fmu_stance(trial, stride, integration));
             (started.elapsed().as_secs_f64(), stepping)
         })
         .collect();
     let wall = median(runs.iter().map(|r| r.0).collect());
     let stepping = median(runs.iter().map(|r| r.1).collect());
-    let steps = communication_points(stride).len() - 1;
+    let calls = communication_points(stride).len() - 1;
     let simulated = trial.time[LAST] - trial.time[FIRST];
+    let (peak, _, steps) = fmu_stance(trial, stride, integration);
     println!(
-        "FMU, {name}: {steps} fmi2DoStep calls, {:.3} ms wall instantiate to free ({:.0}x real time), stepping alone {:.3} ms ({:.0}x, {:.2} us per call); peak Fy {:.0} N",
+        "FMU, {name}: {calls} fmi2DoStep calls, {steps} internal steps, {:.3} ms wall instantiate to free ({:.0}x real time), stepping alone {:.3} ms ({:.0}x, {:.2} us per call); peak Fy {peak:.0} N",
         1e3 * wall,
         simulated / wall,
         1e3 * stepping,
         simulated / stepping,
-        1e6 * stepping / steps as f64,
-        fmu_stance(trial, stride, max_step).0
+        1e6 * stepping / calls as f64,
     );
 }
 
@@ -240,9 +244,18 @@ fn dynamics(c: &mut Criterion) {
     for configuration in &configurations {
         report(configuration, &trial);
     }
-    let fmu_cases = [("0.5 ms communication, default dynamics.max_step 1 ms", 1, 1e-3), ("1 ms communication, default dynamics.max_step 1 ms", 2, 1e-3), ("2 ms communication, dynamics.max_step 2 ms", 4, 2e-3)];
-    for (name, stride, max_step) in fmu_cases {
-        report_fmu(&trial, name, stride, max_step);
+    // (name, communication stride, (dynamics.max_step, dynamics.tolerance)); tolerance 1 m (its
+    // largest value) switches the error control off: fixed steps, as the library's fixed rows.
+    let defaults = (1e-3, 1e-6);
+    let fmu_cases = [
+        ("0.5 ms communication, defaults (adaptive, at most 1 ms)", 1, defaults),
+        ("1 ms communication, defaults", 2, defaults),
+        ("2 ms communication, defaults", 4, defaults),
+        ("1 ms communication, fixed 1 ms steps", 2, (1e-3, 1.0)),
+        ("2 ms communication, fixed 2 ms steps", 4, (2e-3, 1.0)),
+    ];
+    for (name, stride, integration) in fmu_cases {
+        report_fmu(&trial, name, stride, integration);
     }
     let mut group = c.benchmark_group("dynamics stance");
     group.sample_size(10);
@@ -250,8 +263,8 @@ fn dynamics(c: &mut Criterion) {
         let model = configuration.model();
         group.bench_function(configuration.name, |b| b.iter(|| black_box(stance(&model, &trial, configuration.stride))));
     }
-    for (name, stride, max_step) in fmu_cases {
-        group.bench_function(format!("FMU, {name}"), |b| b.iter(|| black_box(fmu_stance(&trial, stride, max_step))));
+    for (name, stride, integration) in fmu_cases {
+        group.bench_function(format!("FMU, {name}"), |b| b.iter(|| black_box(fmu_stance(&trial, stride, integration))));
     }
     group.finish();
 }

@@ -216,9 +216,7 @@ impl Engine {
         let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, time, stop_time, dynamics, ..Engine::new() };
         if outputs_integrated {
             // As saved: the outputs of the last step's end, not re-attached to the inputs.
-            let outputs = engine.dynamics.as_ref().expect("restored above").foot.outputs();
-            engine.result = outputs.contact;
-            engine.dynamics_outputs = Some(outputs);
+            engine.dynamics_outputs = Some(engine.dynamics.as_ref().expect("restored above").foot.outputs());
             engine.result_is_current = true;
             engine.outputs_integrated = true;
         }
@@ -487,14 +485,16 @@ impl Engine {
 
     /// The contact result for the current inputs and parameters (from the committed state).
     pub fn result(&mut self) -> Result<&ContactResult, EngineError> {
-        if !self.result_is_current && self.dynamics.is_some() {
-            let sample = self.drive_sample()?;
-            let outputs = self.dynamics.as_ref().expect("checked").outputs_for(&sample)?;
-            self.check_dynamics_finite(&outputs)?;
-            self.result = outputs.contact;
-            self.dynamics_outputs = Some(outputs);
-            self.result_is_current = true;
-            self.outputs_integrated = false;
+        if let Some(dynamics) = &self.dynamics {
+            // The dynamics mode's contact result is part of its outputs.
+            if !self.result_is_current {
+                let outputs = dynamics.outputs_for(&self.drive_sample()?)?;
+                self.check_dynamics_finite(&outputs)?;
+                self.dynamics_outputs = Some(outputs);
+                self.result_is_current = true;
+                self.outputs_integrated = false;
+            }
+            return Ok(&self.dynamics_outputs.as_ref().expect("computed with the result").contact);
         }
         if !self.result_is_current {
             self.contact_model()?;
@@ -792,7 +792,6 @@ impl Engine {
                 return Err(e);
             }
         };
-        self.result = outputs.contact;
         self.step_mean = Some(mean);
         self.dynamics_outputs = Some(outputs);
         self.outputs_integrated = true;
