@@ -137,17 +137,25 @@ fn report(configuration: &Configuration, trial: &Trial) {
     );
 }
 
-const INPUT_NAMES: [&str; 15] = [
-    "knee.position.x", "knee.position.y", "knee.position.z", "knee.velocity.x", "knee.velocity.y", "knee.velocity.z",
-    "shank.orientation.w", "shank.orientation.x", "shank.orientation.y", "shank.orientation.z",
-    "shank.angular_velocity.x", "shank.angular_velocity.y", "shank.angular_velocity.z", "ankle.angle", "ankle.speed",
-];
+/// The trial's columns of the dynamics mode's 15 inputs, in the table's order (knee position
+/// and velocity, shank orientation w..z and angular velocity, ankle angle and speed).
 const INPUT_COLUMNS: [&str; 15] = [
     "knee_px", "knee_py", "knee_pz", "knee_vx", "knee_vy", "knee_vz", "tibia_qw", "tibia_qx", "tibia_qy", "tibia_qz", "tibia_wx", "tibia_wy", "tibia_wz", "ankle_angle", "ankle_speed",
 ];
 const OUTPUT_NAMES: [&str; 12] = [
     "grf.force.x", "grf.force.y", "grf.force.z", "grf.cop.x", "grf.cop.z", "grf.free_moment", "mtp.angle", "mtp.speed", "knee.force.x", "knee.force.y", "knee.force.z", "knee.moment.z",
 ];
+
+/// The value references of the dynamics mode's inputs, in the table's order.
+fn drive_inputs() -> Vec<u32> {
+    let inputs: Vec<u32> = model_description::variables()
+        .iter()
+        .filter(|v| v.causality == model_description::Causality::Input && matches!(v.key, model_description::Key::Dynamics(_)))
+        .map(|v| v.value_reference)
+        .collect();
+    assert_eq!(inputs.len(), INPUT_COLUMNS.len());
+    inputs
+}
 
 fn vr(name: &str) -> u32 {
     model_description::value_reference(name).expect("variable")
@@ -181,7 +189,7 @@ fn fmu_stance(trial: &Trial, stride: usize, integration: (f64, f64)) -> (f64, f6
     for (r, v) in reals {
         ok(fmi2::fmi2SetReal(c, &r, 1, &v));
     }
-    let inputs = INPUT_NAMES.map(vr);
+    let inputs = drive_inputs();
     let outputs = OUTPUT_NAMES.map(vr);
     ok(fmi2::fmi2SetupExperiment(c, 0, 0.0, trial.time[FIRST], 0, 0.0));
     ok(fmi2::fmi2EnterInitializationMode(c));

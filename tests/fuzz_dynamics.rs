@@ -11,7 +11,7 @@
 //! `FOOTCONTACT_FUZZ_INSTANCES=400 FOOTCONTACT_FUZZ_SEED=2 cargo test --release --test fuzz_dynamics`
 //! a longer one. A failure names the seed, the instance and the call.
 use footcontact::engine::{saved_state, Engine};
-use model_description::{value_reference, variables, Causality, VariableType};
+use model_description::{value_reference, variables, Causality, Key, VariableType};
 use proptest::prelude::RngExt;
 use proptest::test_runner::{RngAlgorithm, TestRng};
 
@@ -23,11 +23,8 @@ fn vr(name: &str) -> u32 {
     value_reference(name).unwrap_or_else(|| panic!("no variable {name}"))
 }
 
-const INPUTS: [&str; 15] = [
-    "knee.position.x", "knee.position.y", "knee.position.z", "knee.velocity.x", "knee.velocity.y", "knee.velocity.z",
-    "shank.orientation.w", "shank.orientation.x", "shank.orientation.y", "shank.orientation.z",
-    "shank.angular_velocity.x", "shank.angular_velocity.y", "shank.angular_velocity.z", "ankle.angle", "ankle.speed",
-];
+/// The trial's columns of the dynamics mode's 15 inputs, in the table's order (knee position
+/// and velocity, shank orientation w..z and angular velocity, ankle angle and speed).
 const COLUMNS: [&str; 15] = [
     "knee_px", "knee_py", "knee_pz", "knee_vx", "knee_vy", "knee_vz", "tibia_qw", "tibia_qx", "tibia_qy", "tibia_qz", "tibia_wx", "tibia_wy", "tibia_wz", "ankle_angle", "ankle_speed",
 ];
@@ -89,7 +86,8 @@ fn random_masters_of_the_dynamics_mode() {
         s
     });
     let trial = trial();
-    let inputs: Vec<u32> = INPUTS.iter().map(|n| vr(n)).collect();
+    let inputs: Vec<u32> = variables().iter().filter(|v| v.causality == Causality::Input && matches!(v.key, Key::Dynamics(_))).map(|v| v.value_reference).collect();
+    assert_eq!(inputs.len(), COLUMNS.len());
     let real_outputs: Vec<u32> = variables().iter().filter(|v| v.causality == Causality::Output && v.var_type == VariableType::Real).map(|v| v.value_reference).collect();
     let watched: Vec<u32> = ["grf.force.y", "grf.mean_force.x", "mtp.angle", "mtp.speed", "knee.force.y", "knee.moment.z", "energy.kinetic", "energy.dissipated_friction", "toes.force.x"].iter().map(|n| vr(n)).collect();
     let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300];

@@ -14,6 +14,27 @@ pub struct Run<'a> {
     pub prediction: &'a Prediction,
 }
 
+/// One panel's axes, the layout every plot here shares: caption, x and y ranges, axis labels
+/// (x, y), no minor grid.
+fn panel_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err(path))?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).light_line_style(WHITE.mix(0.0)).draw().map_err(err(path))?;
+    Ok(chart)
+}
+
 /// Every `DECIMATE`-th sample is drawn (1 ms at 2000 Hz: visually identical, half the file).
 const DECIMATE: usize = 2;
 
@@ -102,20 +123,7 @@ pub fn plot_grf(path: &Path, trial: &Trial, runs: &[Run<'_>], stances: &[Stance]
         });
         let (y0, y1) = range(panel.measured.iter().copied().chain(shown));
 
-        let mut chart = ChartBuilder::on(area)
-            .caption(panel.title, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err(path))?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(panel.unit)
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(err(path))?;
+        let mut chart = panel_chart(area, path, panel.title, (x0, x1), (y0, y1), ("time (s)", panel.unit))?;
         chart
             .draw_series(
                 stances
@@ -229,14 +237,7 @@ pub fn plot_lines(path: &Path, title: &str, panels: &[LinePanel], x_label: &str)
     let (x0, x1) = range(all_x());
     for (area, panel) in areas.iter().zip(panels) {
         let (y0, y1) = range(panel.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)));
-        let mut chart = ChartBuilder::on(area)
-            .caption(panel.title, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err(path))?;
-        chart.configure_mesh().x_desc(x_label).y_desc(panel.y_label).light_line_style(WHITE.mix(0.0)).draw().map_err(err(path))?;
+        let mut chart = panel_chart(area, path, panel.title, (x0, x1), (y0, y1), (x_label, panel.y_label))?;
         for (i, s) in panel.series.iter().enumerate() {
             let color = LINE_COLORS[i % LINE_COLORS.len()];
             let points: Vec<(f64, f64)> = s.points.iter().step_by(DECIMATE).copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();

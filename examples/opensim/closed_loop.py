@@ -25,7 +25,6 @@ feet, pelvis residual actuation), opensim_contact.csv, summary.json, closed_loop
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
@@ -36,7 +35,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import footcontact_opensim as fo  # noqa: E402
-from inverse_dynamics import default_fmu, rms  # noqa: E402
+from inverse_dynamics import rms, save_figure, workflow_arguments  # noqa: E402
 
 CONTROL_STEP = 0.001  # s
 # A run counts as blown up when a state is not finite, the pelvis leaves the IK track by more
@@ -410,24 +409,17 @@ def plot(path: Path, runs: list[dict], measured: dict):
     axes[0, 0].legend(fontsize=7, loc="upper left")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--fmu", type=Path, default=default_fmu())
-    ap.add_argument("--out", type=Path, default=fo.ROOT / "target" / "opensim" / "closed_loop")
-    ap.add_argument("--start", type=float, default=0.45)
-    ap.add_argument("--stop", type=float, default=1.95)
+    ap = workflow_arguments(__doc__, "closed_loop", 0.45, 1.95)
     ap.add_argument("--steps", default="1,2,5", help="communication steps in ms (multiples of 1 ms)")
     ap.add_argument("--floor-height", type=float, default=DEFAULT_FLOOR)
     ap.add_argument("--coupling", default="implicit,explicit", help="FMU coupling schemes to run: implicit, explicit")
     ap.add_argument("--iterations", type=int, default=8, help="at most this many Newton iterations per step (implicit coupling)")
     ap.add_argument("--gain-hz", type=float, default=8.0)
     ap.add_argument("--no-opensim-contact", action="store_true")
-    ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
 
     import opensim as osim

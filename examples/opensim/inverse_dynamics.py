@@ -124,6 +124,27 @@ def fit_floor_height(fmu, times, inputs_r, fy_measured, stance) -> dict:
     }
 
 
+def save_figure(fig, path: Path):
+    """Writes a figure of the workflows (tight layout, 110 dpi) and closes it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def workflow_arguments(doc: str, out: str, start: float, stop: float) -> argparse.ArgumentParser:
+    """The options both OpenSim workflows take: --fmu, --out (under target/opensim/), --start,
+    --stop (s), --no-plot."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--fmu", type=Path, default=default_fmu())
+    ap.add_argument("--out", type=Path, default=fo.ROOT / "target" / "opensim" / out)
+    ap.add_argument("--start", type=float, default=start)
+    ap.add_argument("--stop", type=float, default=stop)
+    ap.add_argument("--no-plot", action="store_true")
+    return ap
+
+
 def rms(x) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
@@ -189,9 +210,7 @@ def plot(path: Path, times, predicted, measured_grf, id_m, id_p, mass, fit_windo
     axes[1, 0].legend(loc="upper right", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)  (grey: right stance 1, floor calibration)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_residuals(path: Path, id_m, id_p):
@@ -207,19 +226,12 @@ def plot_residuals(path: Path, id_m, id_p):
         ax.set_title(f"pelvis residual {c.split('_')[1]} (N)")
         ax.set_xlabel("time (s)")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--fmu", type=Path, default=default_fmu())
-    ap.add_argument("--out", type=Path, default=fo.ROOT / "target" / "opensim" / "inverse_dynamics")
-    ap.add_argument("--start", type=float, default=0.2)
-    ap.add_argument("--stop", type=float, default=2.25)
+    ap = workflow_arguments(__doc__, "inverse_dynamics", 0.2, 2.25)
     ap.add_argument("--floor-height", default="fit", help="'fit' (on right stance 1) or a height in m")
-    ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
 
     import opensim as osim

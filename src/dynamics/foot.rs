@@ -31,6 +31,7 @@ use super::integrator::{Integrator, IntegratorSettings, State};
 use super::minimal_coordinate::{self, DrivenHindfoot, MtpState, ToesEquation};
 use super::natural_coordinates::{Element, Entity, EntityKind};
 use super::system::{Forcing, MultibodySystem, SystemBuilder};
+pub use super::torsional_spring::MtpJoint;
 use super::torsional_spring::TorsionalSpringDamper;
 use super::DynamicsError;
 use crate::contact::{Anchor, ContactModel, ContactResult, ContactState, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3, MAX_SPHERES};
@@ -123,17 +124,6 @@ impl ChainGeometry {
         }
         Ok(())
     }
-}
-
-/// The MTP torsional spring–damper.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MtpJoint {
-    /// N·m/rad.
-    pub stiffness: f64,
-    /// N·m·s/rad.
-    pub damping: f64,
-    /// Angle of zero spring moment, rad.
-    pub neutral_angle: f64,
 }
 
 /// The coordinates the integrator solves for (both integrate the same dynamics with the same
@@ -342,11 +332,9 @@ impl FootModel {
             axis: e.mtp_axis,
             parent: e.hindfoot_vector,
             child: e.toes_vector,
-            stiffness: parameters.mtp.stiffness,
-            damping: parameters.mtp.damping,
-            neutral_angle: parameters.mtp.neutral_angle,
+            joint: parameters.mtp,
         };
-        spring.validate("mtp")?;
+        parameters.mtp.validate("mtp")?;
         let system = b.build()?;
         let toes_spheres: Vec<_> = contact.spheres.iter().filter(|s| s.segment == Segment::Toes).cloned().collect();
         let toes_contact = if toes_spheres.is_empty() {
@@ -527,7 +515,7 @@ fn dissipated_powers(model: &FootModel, result: &ContactResult, mtp_speed: f64) 
             friction -= r.friction.force.dot(&r.contact.slip_velocity);
         }
     }
-    [contact, friction, model.spring.damping * mtp_speed * mtp_speed]
+    [contact, friction, model.parameters.mtp.dissipated_power(mtp_speed)]
 }
 
 /// What the model gives at the current state.
@@ -902,12 +890,12 @@ impl FootDynamics {
             toes: kinematics.toes,
             mtp_angle,
             mtp_speed,
-            mtp_moment: model.toes_equation.spring_moment(mtp_angle, mtp_speed),
+            mtp_moment: model.parameters.mtp.moment(mtp_angle, mtp_speed),
             knee_force: -force,
             knee_moment: -(moment_origin - knee.cross(&force)),
             constraint_residual: model.system.residual_norm(q),
             kinetic_energy: model.system.kinetic_energy(qd),
-            spring_energy: 0.5 * model.spring.stiffness * (mtp_angle - model.spring.neutral_angle).powi(2),
+            spring_energy: model.parameters.mtp.energy(mtp_angle),
             contact_energy: contact.potential_energy(&model.contact),
             dissipated: self.dissipation,
         }

@@ -24,7 +24,7 @@
 //! spheres. The two formulations are independent derivations of the same dynamics and are
 //! checked against each other (`the_minimal_and_natural_formulations_agree`).
 use super::drive::DriveSample;
-use super::foot::{Dissipation, FootModel, FootOutputs, FootParameters, RigidMotion};
+use super::foot::{Dissipation, FootModel, FootOutputs, FootParameters, MtpJoint, RigidMotion};
 use super::integrator::{Integrator, Statistics};
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, Quaternion, Segment, SegmentKinematics, Vec3};
 use nalgebra::{Matrix3, Rotation3, Unit};
@@ -70,9 +70,7 @@ pub struct ToesEquation {
     axis_in_hindfoot: Unit<Vec3>,
     toes_in_hindfoot: Quaternion,
     pub(super) gravity: Vec3,
-    stiffness: f64,
-    damping: f64,
-    neutral_angle: f64,
+    mtp: MtpJoint,
     /// Metres per radian for the error and Newton tolerances (the toes' length).
     pub length: f64,
 }
@@ -91,9 +89,7 @@ impl ToesEquation {
             axis_in_hindfoot: Unit::new_unchecked(g.mtp_axis_in_hindfoot),
             toes_in_hindfoot: g.toes_in_hindfoot,
             gravity,
-            stiffness: p.mtp.stiffness,
-            damping: p.mtp.damping,
-            neutral_angle: p.mtp.neutral_angle,
+            mtp: p.mtp,
             length,
         }
     }
@@ -125,11 +121,6 @@ impl ToesEquation {
         frame.motion.alpha + frame.motion.omega.cross(&frame.axis) * speed + frame.axis * acceleration
     }
 
-    /// Spring–damper moment on the toes about the axis, N·m.
-    pub fn spring_moment(&self, angle: f64, speed: f64) -> f64 {
-        -self.stiffness * (angle - self.neutral_angle) - self.damping * speed
-    }
-
     /// The right-hand side of I_m θ̈ = Q(θ, θ̇), with the toes' spheres of `contact` (a stateful
     /// friction law from the anchors of `anchors`).
     pub fn generalised_force(&self, frame: &DrivenHindfoot, angle: f64, speed: f64, contact: &ContactModel, anchors: &ContactState) -> f64 {
@@ -144,7 +135,7 @@ impl ToesEquation {
             - inertia * alpha
             - omega.cross(&(inertia * omega))
             - r_c.cross(&a_c) * self.mass;
-        frame.axis.dot(&moment) + self.spring_moment(angle, speed)
+        frame.axis.dot(&moment) + self.mtp.moment(angle, speed)
     }
 }
 
@@ -274,12 +265,12 @@ pub fn outputs(model: &FootModel, state: &MtpState, frame: &DrivenHindfoot, anch
         toes,
         mtp_angle: state.angle,
         mtp_speed: state.speed,
-        mtp_moment: eq.spring_moment(state.angle, state.speed),
+        mtp_moment: eq.mtp.moment(state.angle, state.speed),
         knee_force: -force,
         knee_moment: -moment,
         constraint_residual: 0.0,
         kinetic_energy: kinetic,
-        spring_energy: 0.5 * eq.stiffness * (state.angle - eq.neutral_angle).powi(2),
+        spring_energy: eq.mtp.energy(state.angle),
         contact_energy: contact.potential_energy(&model.contact),
         dissipated,
     }

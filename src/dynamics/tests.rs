@@ -263,7 +263,7 @@ fn dropped_foot_with_conservative_contact_conserves_energy() {
         Sphere::new("toe", Segment::Toes, Vec3::new(0.04, -0.01, 0.0), 0.012),
     ];
     let contact = ContactModel::new(spheres, NormalLaw::HuntCrossley { stiffness: 2e6, exponent: 1.5, damping: 0.0 }, no_friction(), floor(0.0), 1.0).unwrap();
-    let spring = TorsionalSpringDamper { axis, parent: hvec, child: tvec, stiffness: 25.0, damping: 0.0, neutral_angle: 0.0 };
+    let spring = TorsionalSpringDamper { axis, parent: hvec, child: tvec, joint: MtpJoint { stiffness: 25.0, damping: 0.0, neutral_angle: 0.0 } };
     let mut forcing = DroppedFoot { bodies: [system.bodies[0].clone(), system.bodies[1].clone()], contact, spring };
     // Released 4 cm above the floor, heel down by 0.3 rad, tumbling, toes bent.
     let n = system.coordinate_count();

@@ -13,6 +13,47 @@ use super::natural_coordinates::Entity;
 use super::DynamicsError;
 use crate::contact::Vec3;
 
+/// The MTP torsional spring–damper law, whatever the coordinates of its angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MtpJoint {
+    /// N·m/rad.
+    pub stiffness: f64,
+    /// N·m·s/rad.
+    pub damping: f64,
+    /// Angle of zero spring moment, rad.
+    pub neutral_angle: f64,
+}
+
+impl MtpJoint {
+    pub fn validate(&self, prefix: &str) -> Result<(), DynamicsError> {
+        for (name, v) in [("stiffness", self.stiffness), ("damping", self.damping)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(DynamicsError::new(format!("{prefix}.{name} = {v} must be finite and >= 0")));
+            }
+        }
+        if !self.neutral_angle.is_finite() {
+            return Err(DynamicsError::new(format!("{prefix}.neutral_angle = {} must be finite", self.neutral_angle)));
+        }
+        Ok(())
+    }
+
+    /// Moment on the child about the axis at angle θ and angular speed θ̇, N·m.
+    pub fn moment(&self, angle: f64, speed: f64) -> f64 {
+        -self.stiffness * (angle - self.neutral_angle) - self.damping * speed
+    }
+
+    /// Stored energy ½ k (θ − θ₀)², J.
+    pub fn energy(&self, angle: f64) -> f64 {
+        0.5 * self.stiffness * (angle - self.neutral_angle).powi(2)
+    }
+
+    /// Dissipated power c θ̇², W.
+    pub fn dissipated_power(&self, speed: f64) -> f64 {
+        self.damping * speed * speed
+    }
+}
+
+/// The law acting on the angle between two unit vectors of natural coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorsionalSpringDamper {
     /// Joint axis (shared by parent and child).
@@ -21,12 +62,7 @@ pub struct TorsionalSpringDamper {
     pub parent: Entity,
     /// Child's vector ⊥ axis, equal to `parent` at angle 0.
     pub child: Entity,
-    /// N·m/rad.
-    pub stiffness: f64,
-    /// N·m·s/rad.
-    pub damping: f64,
-    /// Angle of zero spring moment, rad.
-    pub neutral_angle: f64,
+    pub joint: MtpJoint,
 }
 
 /// ∂θ/∂(axis, parent, child) at q.
@@ -42,18 +78,6 @@ fn angle_gradient(m: &Vec3, r: &Vec3, f: &Vec3) -> (Vec3, Vec3, Vec3) {
 }
 
 impl TorsionalSpringDamper {
-    pub fn validate(&self, prefix: &str) -> Result<(), DynamicsError> {
-        for (name, v) in [("stiffness", self.stiffness), ("damping", self.damping)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(DynamicsError::new(format!("{prefix}.{name} = {v} must be finite and >= 0")));
-            }
-        }
-        if !self.neutral_angle.is_finite() {
-            return Err(DynamicsError::new(format!("{prefix}.neutral_angle = {} must be finite", self.neutral_angle)));
-        }
-        Ok(())
-    }
-
     pub fn angle(&self, q: &DVector<f64>) -> f64 {
         let (m, r, f) = (self.axis.get(q), self.parent.get(q), self.child.get(q));
         m.dot(&r.cross(&f)).atan2(r.dot(&f))
@@ -66,7 +90,7 @@ impl TorsionalSpringDamper {
 
     /// Moment on the child about the axis, N·m.
     pub fn moment(&self, q: &DVector<f64>, qd: &DVector<f64>) -> f64 {
-        -self.stiffness * (self.angle(q) - self.neutral_angle) - self.damping * self.angular_speed(q, qd)
+        self.joint.moment(self.angle(q), self.angular_speed(q, qd))
     }
 
     /// Adds the generalised forces τ ∂θ/∂q.
@@ -75,17 +99,13 @@ impl TorsionalSpringDamper {
         let (gm, gr, gf) = angle_gradient(&m, &r, &f);
         let theta = m.dot(&r.cross(&f)).atan2(r.dot(&f));
         let rate = gm.dot(&self.axis.get(qd)) + gr.dot(&self.parent.get(qd)) + gf.dot(&self.child.get(qd));
-        let tau = -self.stiffness * (theta - self.neutral_angle) - self.damping * rate;
+        let tau = self.joint.moment(theta, rate);
         self.axis.add(out, &(gm * tau));
         self.parent.add(out, &(gr * tau));
         self.child.add(out, &(gf * tau));
     }
 
     pub fn energy(&self, q: &DVector<f64>) -> f64 {
-        0.5 * self.stiffness * (self.angle(q) - self.neutral_angle).powi(2)
-    }
-
-    pub fn dissipated_power(&self, q: &DVector<f64>, qd: &DVector<f64>) -> f64 {
-        self.damping * self.angular_speed(q, qd).powi(2)
+        self.joint.energy(self.angle(q))
     }
 }
