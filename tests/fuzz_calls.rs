@@ -40,6 +40,8 @@ struct Pool {
     real_parameters: Vec<u32>,
     integer_parameters: Vec<u32>,
     preset: u32,
+    /// `coupling.mobility[i,j]`, i <= j, row by row.
+    mobility: Vec<u32>,
     /// Value references that no variable has.
     unknown: Vec<u32>,
 }
@@ -59,6 +61,7 @@ impl Pool {
             real_parameters: vrs(&["floor.height", "grf.cop_force_threshold", "floor.belt_velocity.x"]),
             integer_parameters: vrs(&["spheres.count", "contact.normal_law", "contact.friction_law", "floor.up_axis"]),
             preset: vr("spheres.preset"),
+            mobility: variables().iter().filter(|v| matches!(v.key, model_description::Key::CouplingMobility(..))).map(|v| v.value_reference).collect(),
             unknown: vec![n, n + 7, u32::MAX],
         }
     }
@@ -112,6 +115,34 @@ fn input_value(rng: &mut TestRng, sample: &[f64; 26], i: usize) -> f64 {
     }
 }
 
+/// The host's interface mobility as a master might set it (upper triangle, row by row): none, a
+/// foot's (the segments translating with 70 kg, the hindfoot turning with 0.05 kg m2, the toes on
+/// their hinge with 0.0015 kg m2), ten times that, one that is not positive semi-definite, one with
+/// a negative or a NaN diagonal entry.
+fn mobility_values(rng: &mut TestRng) -> Vec<f64> {
+    let n = model_description::MOBILITY_SIZE;
+    let mut foot = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut add = |entries: &[(usize, f64)], inertia: f64| {
+        let b = nalgebra::DVector::from_fn(n, |i, _| entries.iter().find(|e| e.0 == i).map_or(0.0, |e| e.1));
+        foot += &b * b.transpose() / inertia;
+    };
+    add(&[(0, 1.0), (6, 1.0)], 70.0);
+    add(&[(1, 1.0), (7, 1.0)], 70.0);
+    add(&[(5, 1.0), (11, 1.0), (7, 0.18)], 0.05);
+    add(&[(11, 1.0)], 0.0015);
+    let upper = |w: &nalgebra::DMatrix<f64>| (0..n).flat_map(|i| (i..n).map(move |j| (i, j))).map(|(i, j)| w[(i, j)]).collect::<Vec<_>>();
+    let mut values = upper(&foot);
+    match rng.random_range(0..6) {
+        0 => values.iter_mut().for_each(|x| *x = 0.0),
+        1 => {}
+        2 => values.iter_mut().for_each(|x| *x *= 10.0),
+        3 => values[1] = 2.0 * values[0].max(values[n]).max(1.0), // hindfoot x-y coupling too strong
+        4 => values[0] = -1.0,
+        _ => values[n] = f64::NAN,
+    }
+    values
+}
+
 /// A call that moves a simulation on from the model's state (so that the fuzzer spends its
 /// calls in every state, not mostly in the first).
 fn progress(rng: &mut TestRng, pool: &Pool, model: &Model, sample: &[f64; 26]) -> Option<Call> {
@@ -148,7 +179,8 @@ fn random_call(rng: &mut TestRng, pool: &Pool, model: &Model) -> Call {
             let idx: Vec<usize> = (0..n).map(|_| rng.random_range(0..26)).collect();
             Call::SetReal(idx.iter().map(|&i| pool.inputs[i]).collect(), idx.iter().map(|&i| input_value(rng, sample, i)).collect())
         }
-        260..=299 => Call::SetReal(pool.some_vrs(rng, VariableType::Real), vec![]).with_real_values(rng),
+        260..=289 => Call::SetReal(pool.some_vrs(rng, VariableType::Real), vec![]).with_real_values(rng),
+        290..=299 => Call::SetReal(pool.mobility.clone(), mobility_values(rng)),
         300..=449 => {
             let current = match rng.random_range(0..40) {
                 0 => f64::NAN,

@@ -17,7 +17,8 @@ pub use table::enumerations;
 
 pub use table::{
     variables, Axis, Causality, Enumeration, Initial, Key, QuaternionPart, Segment, Start,
-    Variability, Variable, VariableType, MAX_SPHERES,
+    Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE,
+    mobility_coordinate,
 };
 // --- issue 3: forward dynamics
 pub use table::{ChainBody, DynamicsKey, InertiaPart};

@@ -161,6 +161,20 @@ pub enum Key {
     // --- issue 5: left foot, parameter file
     FootSide,
     ParametersFile,
+
+    /// `coupling.mobility[i,j]`, 0-based, i <= j: the host's interface mobility (see
+    /// [`MOBILITY_SIZE`]).
+    CouplingMobility(usize, usize),
+}
+
+/// Size of the interface mobility: the twists of hindfoot and toes at their origins, ground
+/// axes, in the order hindfoot linear (x, y, z), hindfoot angular, toes linear, toes angular;
+/// power-conjugate to the segment wrenches (force, moment about the origin).
+pub const MOBILITY_SIZE: usize = 12;
+
+/// The quantity of row or column `i` of the interface mobility: segment, angular or linear, axis.
+pub fn mobility_coordinate(i: usize) -> (Segment, bool, Axis) {
+    (Segment::ALL[i / 6], i % 6 >= 3, Axis::ALL[i % 3])
 }
 
 // --- issue 3: forward dynamics
@@ -918,6 +932,37 @@ fn build() -> Vec<Variable> {
         "JSON parameter file ({\"parameters\": {FMU parameter name: value}}), e.g. one written by `footcontact identify`; a relative path is resolved against the FMU's resources directory. Read and checked when set. Parameters set individually take precedence over the file's values, whatever the order; \"\" = none".into(),
     );
     // --- end issue 5
+
+    // Interface mobility of the host (mobility coupling), upper triangle.
+    for i in 0..MOBILITY_SIZE {
+        for j in i..MOBILITY_SIZE {
+            let (row, col) = (mobility_coordinate(i), mobility_coordinate(j));
+            let unit = match (row.1, col.1) {
+                (false, false) => "1/kg",
+                (true, true) => "1/(kg.m2)",
+                _ => "1/(kg.m)",
+            };
+            let quantity = |(segment, angular, axis): (Segment, bool, Axis)| {
+                format!("{} {} {}", segment.name(), if angular { "angular" } else { "linear" }, axis.name())
+            };
+            b.real_parameter(
+                &format!("coupling.mobility[{},{}]", i + 1, j + 1),
+                Key::CouplingMobility(i, j),
+                Tunable,
+                0.0,
+                Some(unit),
+                (i == j).then_some(0.0),
+                None,
+                &format!(
+                    "Host's interface mobility (J M^-1 J^T at the segment origins, symmetric positive semi-definite; only i <= j is declared), row {} ({}) by column {} ({}): the change of that acceleration per unit of that wrench component. All zero (default): no coupling, the inputs are taken as they are",
+                    i + 1,
+                    quantity(row),
+                    j + 1,
+                    quantity(col)
+                ),
+            );
+        }
+    }
     b.vars
 }
 

@@ -62,6 +62,10 @@ pub const UNITS: &[Unit] = &[
     Unit { name: "s", base: base(0, 0, 1, 0), display_units: &[display("ms", 1000.0)] },
     Unit { name: "J", base: base(1, 2, -2, 0), display_units: &[] },
     Unit { name: "W", base: base(1, 2, -3, 0), display_units: &[] },
+    // Interface mobility: acceleration per force, angular acceleration per moment, and mixed.
+    Unit { name: "1/kg", base: base(-1, 0, 0, 0), display_units: &[] },
+    Unit { name: "1/(kg.m)", base: base(-1, -1, 0, 0), display_units: &[] },
+    Unit { name: "1/(kg.m2)", base: base(-1, -2, 0, 0), display_units: &[] },
 ];
 
 /// The definition of a unit by name.

@@ -29,6 +29,7 @@ use model_description::{Axis, Causality, DynamicsKey, Key, QuaternionPart, Segme
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
 use crate::dynamics::{DriveSample, FootOutputs};
 
+use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility};
 use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, non_finite_output as non_finite_dynamics_output, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, non_finite_output, output_boolean, output_integer, output_real, Wrenches};
@@ -70,6 +71,8 @@ pub struct Engine {
     pub(super) result_is_current: bool,
     /// The wrenches averaged over the last step; None before the first step.
     pub(super) step_mean: Option<Wrenches>,
+    /// What the mobility coupling needs of the last step (contact mode); None before the first.
+    pub(super) coupling_history: Option<CouplingHistory>,
     contact_events: Vec<ContactEvent>,
     pub(super) time: f64,
     pub(super) stop_time: Option<f64>,
@@ -177,6 +180,7 @@ impl Engine {
             result: ContactResult::default(),
             result_is_current: false,
             step_mean: None,
+            coupling_history: None,
             contact_events: Vec::new(),
             time: 0.0,
             stop_time: None,
@@ -200,6 +204,7 @@ impl Engine {
         contact_state: ContactState,
         input_slopes: [f64; INPUT_COUNT],
         step_mean: Option<Wrenches>,
+        coupling_history: Option<CouplingHistory>,
         time: f64,
         stop_time: Option<f64>,
         dynamics: Option<(&[f64], bool)>,
@@ -213,7 +218,7 @@ impl Engine {
             (Some(_), None) if is_dynamics(&store) => return Err(EngineError::new("mode = dynamics but the state holds no dynamics state")),
             _ => (None, false),
         };
-        let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, time, stop_time, dynamics, ..Engine::new() };
+        let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, coupling_history, time, stop_time, dynamics, ..Engine::new() };
         if outputs_integrated {
             // As saved: the outputs of the last step's end, not re-attached to the inputs.
             engine.dynamics_outputs = Some(engine.dynamics.as_ref().expect("restored above").foot.outputs());
@@ -270,6 +275,7 @@ impl Engine {
                 EngineError::new(format!("{} (with parameters.file = \"{file}\")", e.message))
             }
         })?;
+        self.mobility()?;
         // --- issue 3: the chain starts from the inputs at the start time.
         if is_dynamics(&self.store) {
             let sample = self.drive_sample()?;
@@ -300,7 +306,9 @@ impl Engine {
         let mut parameters = false;
         for (&vr, value) in vrs.iter().zip(values) {
             let v = T::check(&self.store, vr, value, self.phase)?;
-            parameters |= v.causality == Causality::Parameter;
+            // The mobility is checked as a whole where it is used (a master may set it entry by
+            // entry); it is no part of the contact model.
+            parameters |= v.causality == Causality::Parameter && !matches!(v.key, Key::CouplingMobility(..));
             previous.push((vr, T::read(&self.store, vr)));
         }
         let (slopes, was_current) = (self.input_slopes, self.result_is_current);
@@ -653,8 +661,8 @@ impl Engine {
     /// `first`, the evaluation at its start: at most `cosimulation.max_substep` long, and with
     /// the elastic-anchor law short enough that each anchored sphere slips by at most a quarter
     /// of its stick range μ_k f_n / k per sub-step (a stiffer spring, a shorter sub-step).
-    fn substeps(&self, model: &ContactModel, step: f64, first: &ContactResult) -> Result<usize, EngineError> {
-        if !self.moves_within_step(model) {
+    fn substeps(&self, model: &ContactModel, step: f64, coupled: bool, first: &ContactResult) -> Result<usize, EngineError> {
+        if !coupled && !self.moves_within_step(model) {
             return Ok(0);
         }
         let longest = self.store.real(Key::MaxSubstep);
@@ -701,14 +709,19 @@ impl Engine {
         }
         let end_inputs = self.extrapolated_inputs(step)?;
         self.contact_model()?;
+        let mobility = self.mobility()?;
         if self.dynamics.is_some() {
             return self.dynamics_step(current, step, end_inputs);
         }
+        let start = self.foot_kinematics()?;
         self.result_is_current = false;
         self.contact_events.clear();
         let mut events = std::mem::take(&mut self.contact_events);
         let mut result = std::mem::take(&mut self.result);
-        let outcome = self.integrate(current, step, &mut result, &mut events);
+        let outcome = match &mobility {
+            None => self.integrate(current, step, None, &mut result, &mut events),
+            Some(mobility) => self.coupled_integrate(mobility, &start, current, step, &mut result, &mut events),
+        };
         self.result = result;
         self.contact_events = events;
         let (state, mean) = match outcome {
@@ -720,8 +733,60 @@ impl Engine {
         };
         self.contact_state = state;
         self.step_mean = Some(mean);
+        self.coupling_history = Some(CouplingHistory::new(&start, step, segment_wrenches(&mean)));
         self.finish_step(current, step, end_inputs);
         Ok(())
+    }
+
+    /// The host's interface mobility (None: all zero, no coupling); only the contact mode
+    /// takes one.
+    fn mobility(&self) -> Result<Option<Mobility>, EngineError> {
+        let mobility = Mobility::from_store(&self.store)?;
+        if mobility.is_some() && is_dynamics(&self.store) {
+            return Err(EngineError::new(
+                "coupling.mobility is set (not all zero) but mode = dynamics: the mobility coupling is for mode = contact, whose inputs are the segments' poses",
+            ));
+        }
+        Ok(mobility)
+    }
+
+    /// A step of the contact mode with the mobility coupling (see `coupling`): the step
+    /// integrated along the host's predicted motion, with the step-mean wrench it is predicted
+    /// under.
+    fn coupled_integrate(
+        &self,
+        mobility: &Mobility,
+        start: &FootKinematics,
+        current: f64,
+        step: f64,
+        result: &mut ContactResult,
+        events: &mut Vec<ContactEvent>,
+    ) -> Result<(ContactState, Wrenches), EngineError> {
+        let model = self.model.as_ref().expect("built by do_step");
+        let state = model.friction_law.is_stateful().then_some(&self.contact_state);
+        let (reference, observed) = match self.coupling_history.filter(|h| h.continued_by(start)) {
+            Some(last) => {
+                let mut observed = (twist(start) - InterfaceVector::from(last.twist)) / last.step;
+                // Where the master gives a slope, its extrapolation is the host's prediction.
+                for (i, a) in observed.iter_mut().enumerate() {
+                    let (s, within) = (i / 6, i % 6);
+                    if self.input_slopes[13 * s + 7 + within] != 0.0 {
+                        *a = 0.0;
+                    }
+                }
+                (InterfaceVector::from(last.wrench), observed)
+            }
+            None => {
+                let wrench = |segment| model.segment_wrench(segment, start.segment(segment), state);
+                let (h, t) = (wrench(Segment::Hindfoot), wrench(Segment::Toes));
+                let at_start = InterfaceVector::from_iterator([h.force, h.moment, t.force, t.moment].iter().flat_map(|v| v.iter().copied()));
+                (at_start, InterfaceVector::zeros())
+            }
+        };
+        let problem = CoupledStep { mobility, reference, observed, step };
+        let mut contact = StepAlongMotion { engine: self, current, step, result, events, last: None };
+        problem.solve(&mut contact)?;
+        Ok(contact.last.expect("the coupling integrates the step at least once"))
     }
 
     /// The bookkeeping of a step that went through: the inputs take their end-of-step values
@@ -827,13 +892,17 @@ impl Engine {
         &self,
         current: f64,
         step: f64,
+        relative: Option<&InterfaceVector>,
         result: &mut ContactResult,
         events: &mut Vec<ContactEvent>,
     ) -> Result<(ContactState, Wrenches), EngineError> {
         let model = self.model.as_ref().expect("built by do_step");
         let mut state = self.contact_state;
         let mut evaluate = |tau: f64, state: &mut ContactState, result: &mut ContactResult| -> Result<(), EngineError> {
-            let kinematics = self.kinematics_at(tau)?;
+            let mut kinematics = self.kinematics_at(tau)?;
+            if let Some(alpha) = relative {
+                kinematics = moved(&kinematics, alpha, tau);
+            }
             let before = state.in_contact;
             model.evaluate_stateful(&kinematics, state, result);
             self.check_finite(result)?;
@@ -846,7 +915,7 @@ impl Engine {
             Ok(())
         };
         evaluate(0.0, &mut state, result)?;
-        let n = self.substeps(model, step, result)?;
+        let n = self.substeps(model, step, relative.is_some(), result)?;
         if n == 0 {
             return Ok((state, Wrenches::of(result)));
         }
@@ -859,6 +928,37 @@ impl Engine {
             sum.add_scaled(&Wrenches::of(result), if j == n { 0.5 } else { 1.0 });
         }
         Ok((state, sum.scaled(1.0 / n as f64)))
+    }
+}
+
+/// A contact-mode step as the mobility coupling drives it.
+struct StepAlongMotion<'a> {
+    engine: &'a Engine,
+    current: f64,
+    step: f64,
+    result: &'a mut ContactResult,
+    events: &'a mut Vec<ContactEvent>,
+    /// The state and mean wrenches of the last pass.
+    last: Option<(ContactState, Wrenches)>,
+}
+
+impl CoupledContact for StepAlongMotion<'_> {
+    fn pass(&mut self, alpha: &InterfaceVector) -> Result<InterfaceVector, EngineError> {
+        self.events.clear();
+        let (state, mean) = self.engine.integrate(self.current, self.step, Some(alpha), self.result, self.events)?;
+        self.last = Some((state, mean));
+        Ok(segment_wrenches(&mean))
+    }
+
+    fn slopes(&self, alpha: &InterfaceVector, tau: f64) -> (InterfaceMatrix, InterfaceMatrix) {
+        let engine = self.engine;
+        let model = engine.model.as_ref().expect("built by do_step");
+        let state = model.friction_law.is_stateful().then_some(&engine.contact_state);
+        // Inputs that overflow are refused by the passes; here they only give no slope.
+        match engine.kinematics_at(tau) {
+            Ok(k) => contact_slopes(model, &moved(&k, alpha, tau), state),
+            Err(_) => (InterfaceMatrix::zeros(), InterfaceMatrix::zeros()),
+        }
     }
 }
 

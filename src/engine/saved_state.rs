@@ -2,15 +2,16 @@
 //!
 //! A saved state is everything an instance carries besides what it rebuilds: the values of all
 //! parameters and inputs, the input slopes, the time and stop time, whether it is initialised,
-//! the step-averaged outputs of the last step, and the mode's own state. The contact model is
+//! the step-averaged outputs of the last step, what the mobility coupling keeps of it, and the
+//! mode's own state. The contact model is
 //! rebuilt from the parameters, so a restored instance continues bit-identically.
 //!
-//! # Byte format, version 2 (all integers little-endian)
+//! # Byte format, version 3 (all integers little-endian)
 //!
 //! | offset | size | field |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `FCSTATE` + NUL |
-//! | 8 | 2 | format version (1) |
+//! | 8 | 2 | format version (3) |
 //! | 10 | 1 | lifecycle tag of the caller (the `fmi2` layer stores its state-machine state) |
 //! | 11 | 1 | reserved, 0 |
 //! | 12 | 4 | body length L |
@@ -35,6 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::contact::{Anchor, ContactState, MAX_SPHERES};
 
+use super::coupling::CouplingHistory;
 use super::cosimulation::INPUT_COUNT;
 use super::outputs::Wrenches;
 use super::variables::StoredValues;
@@ -42,8 +44,9 @@ use super::{Engine, EngineError, SetPhase, VariableStore};
 
 pub const MAGIC: [u8; 8] = *b"FCSTATE\0";
 /// 2: the dynamics variant carries `outputs_integrated` (and its chain the minimal
-/// formulation's state); version-1 states are refused by name.
-pub const FORMAT_VERSION: u16 = 2;
+/// formulation's state); 3: the common part carries the mobility coupling's history. Other
+/// versions are refused by name.
+pub const FORMAT_VERSION: u16 = 3;
 const GUID_LEN: usize = 38;
 const HEADER_LEN: usize = 16 + GUID_LEN;
 const CRC_LEN: usize = 4;
@@ -66,6 +69,7 @@ struct Common {
     /// du/dt of the Real inputs, in the engine's input order.
     input_slopes: Vec<f64>,
     step_mean: Option<Wrenches>,
+    coupling: Option<CouplingHistory>,
 }
 
 /// The mode-specific state. New modes append variants (see the module documentation).
@@ -108,6 +112,7 @@ pub fn encode(engine: &Engine, lifecycle: u8) -> Vec<u8> {
             values: engine.store.stored_values(),
             input_slopes: engine.input_slopes.to_vec(),
             step_mean: engine.step_mean,
+            coupling: engine.coupling_history,
         },
         mode: {
             let contact = ContactModeState { anchors: engine.contact_state.anchors.to_vec(), in_contact: engine.contact_state.in_contact };
@@ -206,6 +211,13 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
     if !means_finite {
         return Err(error("a step-averaged output is not finite"));
     }
+    let history_valid = common.coupling.is_none_or(|h| {
+        let values = h.twist.iter().chain(&h.wrench).chain(h.positions.iter().flatten()).chain(h.orientations.iter().flatten());
+        h.step > 0.0 && h.step.is_finite() && values.copied().all(f64::is_finite)
+    });
+    if !history_valid {
+        return Err(error("the mobility coupling's history is not finite"));
+    }
     let phase = if common.initialized { SetPhase::Stepping } else { SetPhase::Configuring };
     Engine::restored(
         store,
@@ -213,6 +225,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
         ContactState { anchors, in_contact: contact.in_contact },
         input_slopes,
         common.step_mean,
+        common.coupling,
         common.time,
         common.stop_time,
         chain.as_ref().map(|(values, integrated)| (values.as_slice(), *integrated)),
@@ -255,6 +268,38 @@ mod tests {
         }
         let fx = vr("grf.force.x");
         assert_eq!(original.get_real(fx).unwrap().to_bits(), copy.get_real(fx).unwrap().to_bits());
+        assert_eq!(encode(&original, 0), encode(&copy, 0));
+    }
+
+    /// With the mobility coupling the state carries what the last step leaves it (poses, twists,
+    /// step, held wrench): a restored copy continues bit-identically.
+    #[test]
+    fn a_coupled_instance_continues_identically_after_a_round_trip() {
+        let mut original = Engine::new();
+        let mobility: Vec<u32> = ["coupling.mobility[2,2]", "coupling.mobility[2,8]", "coupling.mobility[8,8]"].map(vr).to_vec();
+        original.set_reals(&mobility, &[0.5, 0.5, 0.5]).unwrap();
+        original.setup_experiment(0.0, None).unwrap();
+        original.exit_initialization().unwrap();
+        let heights = [vr("hindfoot.position.y"), vr("toes.position.y"), vr("hindfoot.velocity.y"), vr("toes.velocity.y")];
+        let drive = |e: &mut Engine, k: usize| {
+            let t = 0.002 * k as f64;
+            let y = 0.03 - 0.2 * t;
+            e.set_reals(&heights, &[y, y, -0.2, -0.2]).unwrap();
+            e.do_step(t, 0.002).unwrap();
+        };
+        for k in 0..5 {
+            drive(&mut original, k);
+        }
+        let bytes = encode(&original, 0);
+        let (mut copy, _) = decode(&bytes).unwrap();
+        assert!(copy.coupling_history.is_some());
+        for k in 5..15 {
+            drive(&mut original, k);
+            drive(&mut copy, k);
+        }
+        let fy = vr("grf.mean_force.y");
+        assert!(original.get_real(fy).unwrap() > 0.0, "in contact");
+        assert_eq!(original.get_real(fy).unwrap().to_bits(), copy.get_real(fy).unwrap().to_bits());
         assert_eq!(encode(&original, 0), encode(&copy, 0));
     }
 

@@ -467,6 +467,8 @@ struct Known {
     normal_law: u32,
     hindfoot_q: [u32; 4],
     toes_q: [u32; 4],
+    /// `mobility[i][j - i]` is `coupling.mobility[i+1,j+1]` (j >= i).
+    mobility: Vec<Vec<u32>>,
 }
 
 fn known() -> &'static Known {
@@ -477,7 +479,11 @@ fn known() -> &'static Known {
             preset: vr_of("spheres.preset"),
             count: vr_of("spheres.count"),
             normal_law: vr_of("contact.normal_law"),
-            hindfoot_q: q("hindfoot"), toes_q: q("toes") }
+            hindfoot_q: q("hindfoot"), toes_q: q("toes"),
+            mobility: (0..model_description::MOBILITY_SIZE)
+                .map(|i| (i..model_description::MOBILITY_SIZE).map(|j| vr_of(&format!("coupling.mobility[{},{}]", i + 1, j + 1))).collect())
+                .collect(),
+        }
     })
 }
 
@@ -555,6 +561,16 @@ impl Model {
         self.sphere_set_valid() && self.quaternion_valid(&k.hindfoot_q, tau) && self.quaternion_valid(&k.toes_q, tau)
     }
 
+    /// The host's interface mobility (`coupling.mobility[i,j]`, upper triangle) is positive
+    /// semi-definite: Cholesky of W + εI, ε a millionth of its largest diagonal entry (an
+    /// all-zero W is no coupling).
+    fn mobility_valid(&self) -> bool {
+        let n = model_description::MOBILITY_SIZE;
+        let w = nalgebra::DMatrix::from_fn(n, n, |i, j| self.values.reals[known().mobility[i.min(j)][i.max(j) - i.min(j)] as usize]);
+        let scale = (0..n).map(|i| w[(i, i)]).fold(0.0, f64::max);
+        scale == 0.0 && w.iter().all(|&x| x == 0.0) || nalgebra::Cholesky::new(w + nalgebra::DMatrix::identity(n, n) * (1e-6 * scale)).is_some()
+    }
+
     /// Whether the outputs can be computed now.
     pub fn outputs_defined(&self) -> bool {
         self.outputs_defined_at(0.0)
@@ -613,7 +629,7 @@ impl Model {
                 OK
             }
             Call::ExitInitializationMode => {
-                let good = self.sphere_set_valid();
+                let good = self.sphere_set_valid() && self.mobility_valid();
                 if good {
                     self.state = State::StepComplete;
                     self.stepping = true;
@@ -754,7 +770,8 @@ impl Model {
                     && self.outputs_defined()
                     // The values the fuzzer uses cannot make a quaternion pass through zero
                     // inside a step, so both ends decide.
-                    && self.outputs_defined_at(*step);
+                    && self.outputs_defined_at(*step)
+                    && self.mobility_valid();
                 if good {
                     self.time = current + step;
                     self.stepped = true;

@@ -1,0 +1,449 @@
+//! Mobility coupling: what keeps a plain explicit master (set inputs, `fmi2DoStep`, get
+//! outputs, apply them over the step; no iteration, no rollback) stable with the stiff contact.
+//!
+//! **Why.** The contact's damping slopes (regularised friction μ f_n / v_t0 ≈ 3600 N·s/m,
+//! normal dissipation 1.5 c f_n) on the ~1–2 kg effective mass at the sole make an explicit
+//! exchange unstable at 1–10 ms. The host's interface mobility W = J M⁻¹ Jᵀ (the change of the
+//! segments' accelerations per unit change of the wrenches on them, which a multibody host
+//! such as OpenSim computes) lets the FMU take the host's response to its own force into the
+//! step: an interface-Jacobian coupling (Sicklinger et al. 2014) done inside the FMU, so the
+//! master needs no derivatives and no iterations.
+//!
+//! **The interface model.** Over the step [t, t + h] the segments move as the inputs say
+//! (extrapolated along their slopes, held where none are set, as without coupling) plus a
+//! relative motion with the constant acceleration
+//!
+//!   α = W (F̄ − F_prev) + P a_obs,
+//!
+//! Δν(τ) = α τ, Δx(τ) = α τ²/2 (rotations: exp(Δθ) applied in ground axes), where F̄ is the
+//! step-mean wrench this step returns (the 12 segment wrench components, `*.mean_force`,
+//! `*.mean_moment`), F_prev the one the host held over the previous step, a_obs the host's
+//! acceleration over the previous step observed from the velocity inputs ((ν(t) − ν_prev)/h_prev,
+//! for the components the master gives no slope for) and P = W W⁺ the projector on the range
+//! of W. With the host integrating F̄ held over the step, the host's acceleration is
+//! a_other + W F̄ = a_obs + W (F̄ − F_prev) when its other loads a_other change slowly: the
+//! FMU's prediction is the host's motion. F̄ is the trapezoidal mean of the contact along that
+//! motion, a fixed point F̄ = Φ(F̄) solved by Newton's method with the contact's stiffness K
+//! and damping D at the step's start: ∂Φ/∂F̄ ≈ (h²/6 K + h/2 D) W. This is implicit in the
+//! contact (stable at any step for the damping and stiffness), explicit in the host.
+//!
+//! Before the first step, and where the inputs do not continue the previous step's motion
+//! (see [`CouplingHistory::continued_by`]), F_prev is the wrench at the inputs and a_obs = 0
+//! (the host taken as in balance). The projector keeps directions the host cannot move in (e.g.
+//! the toes' motion off their hinge) as the inputs give them. All-zero W is no coupling: the
+//! step is exactly the uncoupled one. The coupling is a switch, not a limit: a tiny W still
+//! takes the observed acceleration.
+//!
+//! Held poses are kept held (the master's inputs, as without coupling): the relative motion
+//! carries the change of velocity that the contact's damping and friction act on, and the
+//! displacement of that change. The coupling is therefore implicit in the damping and only in
+//! part in the stiffness: it holds contacts whose damping dominates over a step (the foot's
+//! laws: Hunt-Crossley dissipation 1.5 c f_n against stiffness 1.5 f_n / δ, regularised
+//! friction), not an undamped spring at ω h > 1. Moving the held poses along their velocity
+//! inputs as well makes the stiffness implicit too (an undamped spring then rings at its true
+//! amplitude), but was dropped for now: its fixed point is much harder to find at 10 ms (the
+//! stability test's standing foot and heel-to-toe roll fail to converge).
+//!
+//! **Master contract.** The outputs read after `fmi2DoStep(t, h)` are held by the host over
+//! [t, t + h] (sequential coupling, FMU first): `*.mean_force` / `*.mean_moment` are F̄.
+
+use nalgebra::{SMatrix, SVector, SymmetricEigen};
+use serde::{Deserialize, Serialize};
+
+use model_description::{Key, Segment, MOBILITY_SIZE};
+
+use crate::contact::{ContactModel, ContactState, FootKinematics, Quaternion, SegmentKinematics, Vec3};
+
+use super::outputs::Wrenches;
+use super::{EngineError, VariableStore};
+
+pub type InterfaceVector = SVector<f64, MOBILITY_SIZE>;
+pub type InterfaceMatrix = SMatrix<f64, MOBILITY_SIZE, MOBILITY_SIZE>;
+
+/// Eigenvalues of W below this fraction of the largest are its null space (rounding).
+const RANK_TOLERANCE: f64 = 1e-9;
+/// Newton's method on F̄ stops when no component of F̄ − Φ(F̄) exceeds this, relative to
+/// max(1 N, |F̄|∞).
+const FIXED_POINT_TOLERANCE: f64 = 1e-7;
+const MAX_ITERATIONS: usize = 60;
+
+fn mobility_name(i: usize, j: usize) -> String {
+    format!("coupling.mobility[{},{}]", i + 1, j + 1)
+}
+
+/// The host's interface mobility, checked: W and the projector on its range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mobility {
+    pub matrix: InterfaceMatrix,
+    pub range: InterfaceMatrix,
+}
+
+impl Mobility {
+    /// W from the parameters (upper triangle, mirrored); None when all are zero (no coupling).
+    /// A W that is not positive semi-definite is refused, naming its smallest eigenvalue.
+    pub fn from_store(store: &VariableStore) -> Result<Option<Mobility>, EngineError> {
+        let mut w = InterfaceMatrix::zeros();
+        for i in 0..MOBILITY_SIZE {
+            for j in i..MOBILITY_SIZE {
+                let x = store.real(Key::CouplingMobility(i, j));
+                w[(i, j)] = x;
+                w[(j, i)] = x;
+            }
+        }
+        if w.iter().all(|&x| x == 0.0) {
+            return Ok(None);
+        }
+        let eigen = SymmetricEigen::new(w);
+        let largest = eigen.eigenvalues.amax();
+        let (k, smallest) = eigen.eigenvalues.argmin();
+        if smallest < -RANK_TOLERANCE * largest {
+            let v = eigen.eigenvectors.column(k);
+            let i = v.iamax();
+            return Err(EngineError::new(format!(
+                "coupling.mobility is not positive semi-definite: eigenvalue {smallest:e} (largest {largest:e}), its direction mostly along row {} ({}); a mobility J M^-1 J^T has none below 0",
+                i + 1,
+                mobility_name(i, i)
+            )));
+        }
+        let mut range = InterfaceMatrix::zeros();
+        for (k, &lambda) in eigen.eigenvalues.iter().enumerate() {
+            if lambda > RANK_TOLERANCE * largest {
+                let e = eigen.eigenvectors.column(k);
+                range += e * e.transpose();
+            }
+        }
+        Ok(Some(Mobility { matrix: w, range }))
+    }
+}
+
+/// What the coupling keeps from one step to the next: the segments' poses and twists at the
+/// step's start (interface order), the step's length and the step-mean segment wrenches held
+/// over it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CouplingHistory {
+    /// Hindfoot and toes origins.
+    pub positions: [[f64; 3]; 2],
+    /// Hindfoot and toes orientations (w, x, y, z).
+    pub orientations: [[f64; 4]; 2],
+    pub twist: [f64; MOBILITY_SIZE],
+    pub step: f64,
+    pub wrench: [f64; MOBILITY_SIZE],
+}
+
+/// Below this a pose's departure from the trapezoidal rule is rounding (m, rad).
+const CONTINUITY_FLOOR: f64 = 1e-5;
+/// Accelerations (m/s², rad/s²) whose change within a step a continued motion may show.
+const SMOOTH_ACCELERATION: (f64, f64) = (100.0, 1000.0);
+
+impl CouplingHistory {
+    /// The history of a step that started at `kinematics`, lasted `step` and held `wrench`.
+    pub fn new(kinematics: &FootKinematics, step: f64, wrench: InterfaceVector) -> Self {
+        let segments = [&kinematics.hindfoot, &kinematics.toes];
+        CouplingHistory {
+            positions: segments.map(|k| k.position.into()),
+            orientations: segments.map(|k| {
+                let q = k.orientation.quaternion();
+                [q.w, q.i, q.j, q.k]
+            }),
+            twist: twist(kinematics).into(),
+            step,
+            wrench: wrench.into(),
+        }
+    }
+
+    /// Whether `now` continues the motion this history started: each segment's pose changed by
+    /// the trapezoidal rule of its velocities, within 40 % of what their change moves it over
+    /// the step plus what a smooth change of acceleration does (up to [`SMOOTH_ACCELERATION`]:
+    /// a host whose acceleration turns within the step departs from the rule by about
+    /// a h²/8). A velocity that jumps, or a master that sets the inputs anew (restarts a trial,
+    /// restores another state), breaks it, and the coupling then starts afresh.
+    pub fn continued_by(&self, now: &FootKinematics) -> bool {
+        let before = twist_parts(&self.twist);
+        let h = self.step;
+        [&now.hindfoot, &now.toes].into_iter().enumerate().all(|(s, k)| {
+            let [w, x, y, z] = self.orientations[s];
+            let previous = Quaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            let moved = [k.position - Vec3::from(self.positions[s]), (k.orientation * previous.inverse()).scaled_axis()];
+            let (v0, w0) = before[s];
+            let pairs = [(v0, k.velocity, SMOOTH_ACCELERATION.0), (w0, k.angular_velocity, SMOOTH_ACCELERATION.1)];
+            pairs.into_iter().zip(moved).all(|((a, b, smooth), d)| {
+                (d - (a + b) * (0.5 * h)).norm() <= 0.4 * (b - a).norm() * h + smooth * h * h / 8.0 + CONTINUITY_FLOOR
+            })
+        })
+    }
+}
+
+/// (velocity, angular velocity) of hindfoot and toes from an interface-order twist.
+fn twist_parts(t: &[f64; MOBILITY_SIZE]) -> [(Vec3, Vec3); 2] {
+    let v = |i: usize| Vec3::new(t[i], t[i + 1], t[i + 2]);
+    [(v(0), v(3)), (v(6), v(9))]
+}
+
+/// The twists of hindfoot and toes in interface order (linear, angular; hindfoot, toes).
+pub fn twist(kinematics: &FootKinematics) -> InterfaceVector {
+    let mut v = InterfaceVector::zeros();
+    for (s, k) in [&kinematics.hindfoot, &kinematics.toes].into_iter().enumerate() {
+        v.fixed_rows_mut::<3>(6 * s).copy_from(&k.velocity);
+        v.fixed_rows_mut::<3>(6 * s + 3).copy_from(&k.angular_velocity);
+    }
+    v
+}
+
+/// The segment wrenches in interface order (force, moment about the origin; hindfoot, toes).
+pub fn segment_wrenches(w: &Wrenches) -> InterfaceVector {
+    let parts = [w.hindfoot_force, w.hindfoot_moment, w.toes_force, w.toes_moment];
+    InterfaceVector::from_iterator(parts.into_iter().flatten())
+}
+
+/// `kinematics` (the inputs `tau` into the step) moved by the relative motion of constant
+/// acceleration `alpha`.
+pub fn moved(kinematics: &FootKinematics, alpha: &InterfaceVector, tau: f64) -> FootKinematics {
+    let segment = |k: &SegmentKinematics, s: usize| {
+        let linear: Vec3 = alpha.fixed_rows::<3>(6 * s).into();
+        let angular: Vec3 = alpha.fixed_rows::<3>(6 * s + 3).into();
+        SegmentKinematics {
+            position: k.position + linear * (0.5 * tau * tau),
+            orientation: Quaternion::from_scaled_axis(angular * (0.5 * tau * tau)) * k.orientation,
+            velocity: k.velocity + linear * tau,
+            angular_velocity: k.angular_velocity + angular * tau,
+        }
+    };
+    FootKinematics { hindfoot: segment(&kinematics.hindfoot, 0), toes: segment(&kinematics.toes, 1) }
+}
+
+/// One step's coupling problem: F̄ = Φ(F̄) with α = W (F̄ − F_prev) + P a_obs.
+pub struct CoupledStep<'a> {
+    pub mobility: &'a Mobility,
+    /// F_prev.
+    pub reference: InterfaceVector,
+    /// a_obs (zero where the master extrapolates itself).
+    pub observed: InterfaceVector,
+    pub step: f64,
+}
+
+/// What the coupling asks of the contact: the step integrated along a relative motion, and the
+/// contact's slopes.
+pub trait CoupledContact {
+    /// Integrates the step along the relative motion of acceleration `alpha`; returns the
+    /// step-mean segment wrenches Φ (interface order).
+    fn pass(&mut self, alpha: &InterfaceVector) -> Result<InterfaceVector, EngineError>;
+    /// ∂(segment wrenches)/∂(pose) and ∂/∂(twist), interface order (pose: position, then small
+    /// rotation in ground axes), where the relative motion `alpha` has taken the segments after
+    /// `tau`.
+    fn slopes(&self, alpha: &InterfaceVector, tau: f64) -> (InterfaceMatrix, InterfaceMatrix);
+}
+
+impl CoupledStep<'_> {
+    fn alpha(&self, mean: &InterfaceVector) -> InterfaceVector {
+        self.mobility.matrix * (mean - self.reference) + self.mobility.range * self.observed
+    }
+
+    /// I − ∂Φ/∂F̄ = I − (1/h) ∫ (τ²/2 K(τ) + τ D(τ)) dτ W, with the slopes along the relative
+    /// motion `alpha`: at the step's start only (h²/6 K + h/2 D: cheap, for a contact that
+    /// does not change much within the step), or by Simpson's rule over start, middle and end.
+    fn newton_matrix(&self, contact: &impl CoupledContact, alpha: &InterfaceVector, along: bool) -> InterfaceMatrix {
+        let h = self.step;
+        let slope = if along {
+            let (km, dm) = contact.slopes(alpha, 0.5 * h);
+            let (ke, de) = contact.slopes(alpha, h);
+            ((km + ke) * (h * h / 2.0) + dm * (2.0 * h) + de * h) / 6.0
+        } else {
+            let (k0, d0) = contact.slopes(alpha, 0.0);
+            k0 * (h * h / 6.0) + d0 * (h / 2.0)
+        };
+        InterfaceMatrix::identity() - slope * self.mobility.matrix
+    }
+
+    /// Solves for F̄ by Newton's method, its matrix corrected by Broyden's update after every
+    /// iteration (the slopes are estimates where contacts come or go within the step). On
+    /// success the contact's last pass is the solution's (Φ equal to F̄ within the tolerance).
+    pub fn solve(&self, contact: &mut impl CoupledContact) -> Result<(), EngineError> {
+        let size = |r: &InterfaceVector, f: &InterfaceVector| r.amax() / f.amax().max(1.0);
+        let mut mean = self.reference;
+        let mut alpha = self.alpha(&mean);
+        let mut residual = mean - contact.pass(&alpha)?;
+        let mut newton = self.newton_matrix(contact, &alpha, false);
+        // Whether `newton` holds the slopes along the motion of `mean` (not a Broyden estimate).
+        let mut along = false;
+        for _ in 0..MAX_ITERATIONS {
+            let error = size(&residual, &mean);
+            if error <= FIXED_POINT_TOLERANCE {
+                return Ok(());
+            }
+            let Some(update) = newton.lu().solve(&residual) else {
+                return Err(EngineError::new("the mobility coupling's Newton matrix I - (h^2/6 K + h/2 D) W is singular: check coupling.mobility"));
+            };
+            // Backtracking: a contact that comes or goes within the step makes Φ kink; halve
+            // the update until the residual falls.
+            let mut fraction = 1.0;
+            let accepted = loop {
+                let trial = mean - update * fraction;
+                let trial_alpha = self.alpha(&trial);
+                let trial_residual = trial - contact.pass(&trial_alpha)?;
+                // Descent in the residual itself (a relative measure would reward any trial
+                // that merely grows F̄).
+                if trial_residual.norm() < residual.norm() {
+                    break Some((trial, trial_alpha, trial_residual));
+                }
+                if fraction < 1.0 / 64.0 {
+                    break None;
+                }
+                fraction *= 0.5;
+            };
+            match accepted {
+                Some((trial, trial_alpha, trial_residual)) => {
+                    let (step, change) = (trial - mean, trial_residual - residual);
+                    (mean, alpha, residual) = (trial, trial_alpha, trial_residual);
+                    newton += (change - newton * step) * step.transpose() / step.norm_squared();
+                    along = false;
+                }
+                // No descent along the estimate: the slopes along the motion afresh, once.
+                None if !along => {
+                    newton = self.newton_matrix(contact, &alpha, true);
+                    along = true;
+                }
+                None => break,
+            }
+        }
+        Err(EngineError::new(format!(
+            "the mobility coupling found no step-mean wrench consistent with the host's motion (off by {:.3e} N or N.m after {MAX_ITERATIONS} iterations at most): the inputs and coupling.mobility do not describe a host that moves smoothly over a step this long; use a shorter communication step",
+            residual.amax()
+        )))
+    }
+}
+
+/// ∂(segment wrenches)/∂(pose) and ∂/∂(twist) at `kinematics` (interface order), by central
+/// differences of the contact model.
+pub fn contact_slopes(model: &ContactModel, kinematics: &FootKinematics, state: Option<&ContactState>) -> (InterfaceMatrix, InterfaceMatrix) {
+    const DELTA: f64 = 1e-7;
+    let (mut stiffness, mut damping) = (InterfaceMatrix::zeros(), InterfaceMatrix::zeros());
+    for (s, segment) in Segment::ALL.into_iter().enumerate() {
+        let at = kinematics.segment(segment);
+        for c in 0..12 {
+            let perturbed = |e: f64| {
+                let mut k = *at;
+                match c / 3 {
+                    0 => k.position[c % 3] += e,
+                    1 => k.orientation = Quaternion::from_scaled_axis(Vec3::ith(c % 3, e)) * k.orientation,
+                    2 => k.velocity[c % 3] += e,
+                    _ => k.angular_velocity[c % 3] += e,
+                }
+                k
+            };
+            let (plus, minus) = (model.segment_wrench(segment, &perturbed(DELTA), state), model.segment_wrench(segment, &perturbed(-DELTA), state));
+            let column = |w: &crate::contact::Wrench| SVector::<f64, 6>::from_iterator(w.force.iter().chain(w.moment.iter()).copied());
+            let slope = (column(&plus) - column(&minus)) / (2.0 * DELTA);
+            let target = if c < 6 { &mut stiffness } else { &mut damping };
+            target.fixed_view_mut::<6, 1>(6 * s, 6 * s + c % 6).copy_from(&slope);
+        }
+    }
+    (stiffness, damping)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::Engine;
+
+    fn vr(name: &str) -> u32 {
+        model_description::value_reference(name).unwrap()
+    }
+
+    /// Sets W (full matrix; the upper triangle goes to the parameters).
+    fn set_mobility(e: &mut Engine, w: &InterfaceMatrix) -> Result<(), EngineError> {
+        let mut vrs = Vec::new();
+        let mut values = Vec::new();
+        for i in 0..MOBILITY_SIZE {
+            for j in i..MOBILITY_SIZE {
+                vrs.push(vr(&format!("coupling.mobility[{},{}]", i + 1, j + 1)));
+                values.push(w[(i, j)]);
+            }
+        }
+        e.set_reals(&vrs, &values)
+    }
+
+    /// The foot translating vertically as one body of mass m: both origins' y.
+    fn vertical(mass: f64) -> InterfaceMatrix {
+        let mut b = InterfaceVector::zeros();
+        b[1] = 1.0;
+        b[7] = 1.0;
+        b * b.transpose() / mass
+    }
+
+    #[test]
+    fn the_mobility_is_checked_as_a_whole_and_its_range_found() {
+        let mut store = VariableStore::from_start_values();
+        assert!(Mobility::from_store(&store).unwrap().is_none(), "all zero: no coupling");
+        let w = vertical(2.0);
+        for i in 0..MOBILITY_SIZE {
+            for j in i..MOBILITY_SIZE {
+                store.put_real(model_description::value_reference_of(Key::CouplingMobility(i, j)), w[(i, j)]);
+            }
+        }
+        let m = Mobility::from_store(&store).unwrap().unwrap();
+        assert!((m.range * m.range - m.range).amax() < 1e-12, "a projector");
+        assert!((m.range * w - w).amax() < 1e-12, "onto the range of W");
+        assert!((m.range.trace() - 1.0).abs() < 1e-12, "rank 1");
+        // Off-diagonal larger than the diagonal: an eigenvalue below zero.
+        store.put_real(model_description::value_reference_of(Key::CouplingMobility(1, 2)), 3.0);
+        let message = Mobility::from_store(&store).unwrap_err().message;
+        assert!(message.contains("not positive semi-definite") && message.contains("coupling.mobility["), "{message}");
+    }
+
+    #[test]
+    fn a_bad_mobility_is_refused_where_it_is_used_and_the_refused_step_changes_nothing() {
+        let mut e = Engine::new();
+        e.setup_experiment(0.0, None).unwrap();
+        // Entry by entry: each value is checked (finite, diagonal >= 0) when it is set...
+        assert!(e.set_reals(&[vr("coupling.mobility[2,2]")], &[-1.0]).is_err());
+        assert!(e.set_reals(&[vr("coupling.mobility[1,2]")], &[f64::NAN]).is_err());
+        // ...the matrix as a whole when it is used.
+        e.set_reals(&[vr("coupling.mobility[1,2]")], &[1.0]).unwrap();
+        assert!(e.exit_initialization().unwrap_err().message.contains("not positive semi-definite"));
+        e.set_reals(&[vr("coupling.mobility[1,2]")], &[0.0]).unwrap();
+        e.exit_initialization().unwrap();
+        e.set_reals(&[vr("hindfoot.position.y"), vr("toes.position.y")], &[0.03, 0.03]).unwrap();
+        e.do_step(0.0, 0.001).unwrap();
+        let fy = vr("grf.mean_force.y");
+        let before = (e.get_real(fy).unwrap(), e.time());
+        e.set_reals(&[vr("coupling.mobility[1,1]"), vr("coupling.mobility[1,2]")], &[1.0, 2.0]).unwrap();
+        assert!(e.do_step(0.001, 0.001).unwrap_err().message.contains("coupling.mobility"));
+        assert_eq!((e.get_real(fy).unwrap(), e.time()), before);
+    }
+
+    /// The foot translating vertically as one body of mass m (W = 1/m on both origins' y),
+    /// loaded by a body weight L, on the default contact (six Hertz spheres with Hunt-Crossley
+    /// damping, OpenSim friction), integrated exactly by the test with the FMU's step-mean
+    /// segment forces held over each 10 ms step, from 5 mm above the contact.
+    fn foot_under_body_weight(coupled: bool) -> Vec<f64> {
+        let (m, load, h) = (2.0, 700.0, 0.01);
+        let mut e = Engine::new();
+        if coupled {
+            set_mobility(&mut e, &vertical(m)).unwrap();
+        }
+        e.setup_experiment(0.0, None).unwrap();
+        e.exit_initialization().unwrap();
+        let (mut y, mut v) = (0.04, 0.0);
+        let inputs = [vr("hindfoot.position.y"), vr("toes.position.y"), vr("hindfoot.velocity.y"), vr("toes.velocity.y")];
+        let (hindfoot, toes) = (vr("hindfoot.mean_force.y"), vr("toes.mean_force.y"));
+        let mut forces = Vec::new();
+        for n in 0..150 {
+            e.set_reals(&inputs, &[y, y, v, v]).unwrap();
+            e.do_step(n as f64 * h, h).unwrap();
+            let f = e.get_real(hindfoot).unwrap() + e.get_real(toes).unwrap();
+            let a = (f - load) / m;
+            (y, v) = (y + v * h + 0.5 * a * h * h, v + a * h);
+            forces.push(f);
+        }
+        forces
+    }
+
+    #[test]
+    fn the_coupling_holds_a_light_foot_under_body_weight_that_the_plain_exchange_cannot() {
+        let swing = |f: &[f64]| f.iter().fold(0.0_f64, |a, &x| a.max((x - 700.0).abs()));
+        let plain = foot_under_body_weight(false);
+        assert!(swing(&plain[100..]) >= 700.0, "the plain exchange hops: {}", swing(&plain[100..]));
+        let coupled = foot_under_body_weight(true);
+        assert!(swing(&coupled[100..]) < 0.01 * 700.0, "coupled, at rest on the load: {}", swing(&coupled[100..]));
+    }
+}
