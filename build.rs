@@ -1,11 +1,18 @@
 //! Compiles the GUID of the variable table into the binary, so that the `modelDescription.xml`
-//! written from the same table and the `.so` can never disagree; and links the cdylib so that
-//! hosts may `dlclose` it while their threads live on (a Rust thread-local destructor left behind
-//! in an unmapped library crashes the host when such a thread exits).
+//! written from the same table and the binary can never disagree; and links the cdylib:
+//! - Linux: so that hosts may `dlclose` it while their threads live on (a Rust thread-local
+//!   destructor left behind in an unmapped library crashes the host when such a thread exits);
+//! - Windows (mingw): without the link time stamp in the PE header, so that the same source gives
+//!   the same DLL (the FMU is reproducible), and with the C runtime's own helpers (libgcc,
+//!   winpthreads) linked in, so that the DLL needs only Windows' system DLLs.
 fn main() {
     let guid = model_description::guid();
     println!("cargo:rustc-env=FOOTCONTACT_GUID={guid}");
-    println!("cargo:rustc-cdylib-link-arg=-Wl,-z,nodelete");
+    match std::env::var("CARGO_CFG_TARGET_OS").as_deref() {
+        Ok("linux") => println!("cargo:rustc-cdylib-link-arg=-Wl,-z,nodelete"),
+        Ok("windows") => println!("cargo:rustc-cdylib-link-arg=-Wl,--no-insert-timestamp"),
+        _ => {}
+    }
     println!("cargo:rerun-if-changed=modelDescription/src");
     println!("cargo:rerun-if-changed=build.rs");
 }

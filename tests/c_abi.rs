@@ -7,7 +7,7 @@ use std::sync::{mpsc, Arc};
 use common::*;
 use footcontact::contact::FootKinematics;
 use footcontact::engine::{segment_kinematics, ParameterSet};
-use fmu_build::host::{exported_symbols, Instance};
+use fmu_build::host::{exported_symbols, imported_libraries, library_is_loaded, Instance};
 
 const FMI2_FUNCTIONS: [&str; 34] = [
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
@@ -54,21 +54,28 @@ fn exports_exactly_the_34_fmi2_functions() {
 }
 
 #[test]
+#[cfg(unix)]
 fn depends_on_nothing_beyond_the_c_runtime() {
-    let out = std::process::Command::new("readelf").arg("-d").arg(so_path()).output().expect("readelf");
-    let text = String::from_utf8_lossy(&out.stdout);
-    let needed: Vec<&str> = text
-        .lines()
-        .filter(|l| l.contains("(NEEDED)"))
-        .filter_map(|l| l.split('[').nth(1).and_then(|s| s.split(']').next()))
-        .collect();
-    assert!(!needed.is_empty(), "{text}");
+    let needed = imported_libraries(&so_path()).unwrap();
+    assert!(!needed.is_empty());
     // libgcc_s carries the unwinder that catch_unwind needs; the rest is glibc.
     let allowed = ["libc.so.6", "libm.so.6", "libgcc_s.so.1", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2"];
     for lib in needed {
-        assert!(allowed.contains(&lib), "unexpected dynamic dependency {lib}");
+        assert!(allowed.contains(&lib.as_str()), "unexpected dynamic dependency {lib}");
     }
+    let out = std::process::Command::new("readelf").arg("-d").arg(so_path()).output().expect("readelf");
+    let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("NODELETE"), "the library must be linked -z nodelete:\n{text}");
+}
+
+#[test]
+#[cfg(windows)]
+fn depends_on_nothing_beyond_the_c_runtime() {
+    let needed = imported_libraries(&so_path()).unwrap();
+    assert!(!needed.is_empty());
+    for lib in needed {
+        assert!(WINDOWS_SYSTEM_DLLS.contains(&lib.to_ascii_lowercase().as_str()), "unexpected DLL dependency {lib}");
+    }
 }
 
 #[test]
@@ -220,12 +227,10 @@ fn instantiate_checks_guid_type_and_accepts_the_resource_uri_forms() {
     let lib = library();
     let wrong = Instance::instantiate(&lib, "wrong guid", "{00000000-0000-0000-0000-000000000000}", None, false, false);
     assert!(wrong.is_err_and(|e| e.contains("does not match")));
-    let dir = std::env::temp_dir();
-    for uri in [
-        format!("file:{}/with%20space/resources", dir.display()),
-        format!("file://{}/with%20space/resources", dir.display()),
-        format!("file://localhost{}/resources", dir.display()),
-    ] {
+    // file:///..., file:/... and file://localhost/... (the Windows forms: tests/resource_location.rs).
+    let uri = fmu_build::host::file_uri(&std::env::temp_dir().join("with space").join("resources"));
+    let path = uri.strip_prefix("file://").unwrap();
+    for uri in [uri.clone(), format!("file:{path}"), format!("file://localhost{path}")] {
         let inst = Instance::instantiate(&lib, "uri", &guid(), Some(&uri), false, false).unwrap();
         assert!(inst.logs().is_empty(), "{uri}: {}", inst.log_text());
     }
@@ -262,7 +267,13 @@ fn two_instances_are_independent_and_the_logger_gets_the_environment() {
 /// pools): the threads must exit cleanly afterwards.
 #[test]
 fn library_unloaded_before_its_host_threads_exit() {
-    let lib = library();
+    // A copy of its own: the other tests of this process load the FMU's binary at the same time,
+    // and the loader unloads a library only when its last handle is closed.
+    let copy = std::env::temp_dir().join(format!("footcontact-unload-{}", std::process::id()));
+    std::fs::create_dir_all(&copy).unwrap();
+    let copy = copy.join(so_path().file_name().unwrap());
+    std::fs::copy(so_path(), &copy).unwrap();
+    let lib = Arc::new(fmu_build::host::FmuLibrary::load(&copy).unwrap());
     let (done_tx, done_rx) = mpsc::channel();
     let mut exits = Vec::new();
     let mut workers = Vec::new();
@@ -291,11 +302,25 @@ fn library_unloaded_before_its_host_threads_exit() {
         done_rx.recv().unwrap();
     }
     let lib = Arc::try_unwrap(lib).expect("the workers dropped theirs");
-    lib.close();
+    lib.close().unwrap();
+    // Linux keeps the code mapped (-z nodelete), so the threads' thread-local destructors
+    // still have code to run. Windows unmaps the DLL: its thread-local destructors are called
+    // by its TLS callback, which the loader no longer calls for an unloaded DLL, so nothing
+    // of it runs when the threads exit.
+    assert_eq!(library_is_loaded(&copy), cfg!(unix), "{} after unloading", copy.display());
     for e in exits {
         e.send(()).unwrap();
     }
     for w in workers {
-        w.join().expect("worker thread exited cleanly after dlclose");
+        w.join().expect("worker thread exited cleanly after the library was unloaded");
     }
+    // Loaded again, the library starts afresh and steps.
+    let lib = Arc::new(fmu_build::host::FmuLibrary::load(&copy).unwrap());
+    let inst = started(&lib, "after unloading");
+    assert_eq!(inst.set_real(&vrs(&input_names().iter().map(String::as_str).collect::<Vec<_>>()), &trial()[700].1), OK);
+    assert_eq!(inst.do_step(0.2, 0.0005, true), OK, "{}", inst.log_text());
+    assert!(inst.get_real(&[vr("grf.force.y")]).1[0] > 100.0);
+    drop(inst);
+    Arc::try_unwrap(lib).expect("one handle").close().unwrap();
+    std::fs::remove_dir_all(copy.parent().unwrap()).unwrap();
 }

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# FootContact: the one test command. Builds the FMU and the CLI, runs the Rust tests and the
-# FMPy-driven Python tests. Needs a Rust toolchain and Python 3.11 (python3) with venv/pip;
-# everything else is installed here. Exits non-zero on any failure.
+# FootContact: the one test command. Builds the FMU (Linux and Windows binaries) and the CLI,
+# runs the Rust tests, the Rust tests of the Windows binary under Wine and the FMPy-driven
+# Python tests. Needs a Rust toolchain and Python 3.11 (python3) with venv/pip, and for the
+# Windows binary the Rust target x86_64-pc-windows-gnu, MinGW-w64 and Wine (.ci/run installs
+# them); the Python packages are installed here. Exits non-zero on any failure.
 #
 #   bash tests/run_all.sh
 #
@@ -36,11 +38,48 @@ fi
 export FMPY_PYTHON="$ROOT/.venv/bin/python"
 export FMU_BUILD_REQUIRE_FMPY=1
 
+# --- Windows binary: what it needs, said by name when missing ---------------------------------
+WINDOWS_TARGET=x86_64-pc-windows-gnu
+WINE="${FOOTCONTACT_WINE:-wine}"
+missing=()
+if command -v rustup >/dev/null 2>&1 && ! rustup target list --installed | grep -qx "$WINDOWS_TARGET"; then
+  missing+=("the Rust target $WINDOWS_TARGET (rustup target add $WINDOWS_TARGET)")
+fi
+command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing+=("MinGW-w64's linker x86_64-w64-mingw32-gcc (apt-get install gcc-mingw-w64-x86-64)")
+command -v "$WINE" >/dev/null 2>&1 || missing+=("Wine, $WINE (apt-get install wine wine64)")
+if [ ${#missing[@]} -gt 0 ]; then
+  printf 'missing for the Windows binary of the FMU and its tests (.ci/run installs them):\n' >&2
+  printf '  - %s\n' "${missing[@]}" >&2
+  exit 1
+fi
+# --- end Windows binary ------------------------------------------------------------------------
+
 step "Build the FMU: cargo run --release -p fmu_build"
 cargo run --release -p fmu_build
 
 LOGS="$(mktemp -d)"
 trap 'rm -rf "$LOGS"' EXIT
+
+# --- Windows binary: the test host built for Windows, a Wine prefix ---------------------------
+# The Rust tests that go through the C ABI, cross-compiled: the same host (fmu_build::host, with
+# LoadLibrary) and the same assertions, on binaries/win64/FootContact.dll. platform_parity is
+# run by its Linux half (in the Rust tests below), which compares the two binaries.
+WINDOWS_TESTS=(c_abi call_sequences bad_inputs c_abi_depth threads resource_location platform_parity)
+WINDOWS_TEST_ARGS=(--release --target "$WINDOWS_TARGET")
+for t in "${WINDOWS_TESTS[@]}"; do WINDOWS_TEST_ARGS+=(--test "$t"); done
+step "Windows test host: cargo test ${WINDOWS_TEST_ARGS[*]} --no-run"
+cargo test "${WINDOWS_TEST_ARGS[@]}" --no-run 2>&1 | tee "$LOGS/windows-build.log"
+FOOTCONTACT_WINDOWS_PARITY_TEST="$(sed -n 's/.*Executable tests\/platform_parity.rs (\(.*\))$/\1/p' "$LOGS/windows-build.log" | head -n 1)"
+case "$FOOTCONTACT_WINDOWS_PARITY_TEST" in /*) ;; *) FOOTCONTACT_WINDOWS_PARITY_TEST="$ROOT/$FOOTCONTACT_WINDOWS_PARITY_TEST" ;; esac
+export FOOTCONTACT_WINDOWS_PARITY_TEST FOOTCONTACT_WINE="$WINE" FOOTCONTACT_REQUIRE_WINE=1
+# The Wine prefix lives in the target directory; made once (wineboot, ~15 s).
+export WINEPREFIX="${WINEPREFIX:-$CARGO_TARGET_DIR/wine/prefix}" WINEDEBUG="${WINEDEBUG:--all}"
+if [ ! -f "$WINEPREFIX/system.reg" ]; then
+  step "Wine prefix: wineboot -i in $WINEPREFIX"
+  mkdir -p "$WINEPREFIX"
+  "$WINE" wineboot -i
+fi
+# --- end Windows binary ------------------------------------------------------------------------
 
 step "Rust tests: cargo test --workspace --release"
 cargo test --workspace --release 2>&1 | tee "$LOGS/cargo-test.log"
@@ -67,6 +106,15 @@ RUST_PASSED=$((RUST_PASSED + ${VALGRIND_PASSED:-0}))
 RUST_FAILED=$((RUST_FAILED + ${VALGRIND_FAILED:-1}))
 # --- end issue 4 tests ------------------------------------------------------------------------
 
+# --- Windows binary: its tests under Wine ------------------------------------------------------
+step "Windows binary under Wine: cargo test ${WINDOWS_TEST_ARGS[*]} (runner: $WINE)"
+CARGO_TARGET_X86_64_PC_WINDOWS_GNU_RUNNER="$WINE" cargo test "${WINDOWS_TEST_ARGS[@]}" 2>&1 | tee "$LOGS/wine-test.log"
+read -r WINE_PASSED WINE_FAILED WINE_IGNORED < <(awk '/^test result:/ {
+    for (i = 2; i <= NF; i++) {
+      if ($i == "passed;") p += $(i - 1); if ($i == "failed;") f += $(i - 1); if ($i == "ignored;") s += $(i - 1)
+    } } END { print p + 0, f + 0, s + 0 }' "$LOGS/wine-test.log")
+# --- end Windows binary ------------------------------------------------------------------------
+
 step "Build the CLI: cargo build --release -p footcontact-cli"
 cargo build --release -p footcontact-cli
 
@@ -84,5 +132,6 @@ PY
 
 step "Summary"
 echo "Rust (cargo test): $RUST_PASSED passed, $RUST_FAILED failed, $RUST_IGNORED ignored"
+echo "Rust on the Windows binary (Wine): $WINE_PASSED passed, $WINE_FAILED failed, $WINE_IGNORED ignored"
 echo "Python (pytest):   $PY_PASSED passed, $PY_FAILED failed, $PY_SKIPPED skipped"
-echo "all: $((RUST_PASSED + PY_PASSED)) passed, $((RUST_FAILED + PY_FAILED)) failed, $((RUST_IGNORED + PY_SKIPPED)) skipped"
+echo "all: $((RUST_PASSED + WINE_PASSED + PY_PASSED)) passed, $((RUST_FAILED + WINE_FAILED + PY_FAILED)) failed, $((RUST_IGNORED + WINE_IGNORED + PY_SKIPPED)) skipped"

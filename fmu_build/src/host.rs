@@ -1,14 +1,17 @@
-//! A minimal, honest FMI 2.0 Co-Simulation host over `dlopen`/`dlsym` (in the spirit of FMPy's
-//! `FMU2Slave`), for the C-ABI integration tests and the CLI.
+//! A minimal, honest FMI 2.0 Co-Simulation host (in the spirit of FMPy's `FMU2Slave`), for the
+//! C-ABI integration tests and the CLI. It builds for Linux and for Windows: the same host, cross
+//! compiled, runs the tests on `binaries/win64/FootContact.dll` under Wine.
 //!
 //! - [`unpack_fmu`] extracts an `.fmu` archive, [`resource_uri`] gives the `fmuResourceLocation`.
-//! - [`FmuLibrary`] loads `binaries/linux64/<id>.so` and resolves **all 34** FMI 2.0 common and
-//!   Co-Simulation functions into typed function pointers with the exact `fmi2Functions.h`
-//!   signatures (a missing symbol is an error naming it). Tests may call them raw.
+//! - [`FmuLibrary`] loads the binary of the platform it runs on ([`library_path`]:
+//!   `binaries/linux64/<id>.so` with `dlopen`, `binaries/win64/<id>.dll` with `LoadLibrary`, both
+//!   through `libloading`) and resolves **all 34** FMI 2.0 common and Co-Simulation functions into
+//!   typed function pointers with the exact `fmi2Functions.h` signatures (a missing symbol is an
+//!   error naming it). Tests may call them raw.
 //! - [`Instance`] is one `fmi2Component` with safe wrappers that return the raw `fmi2Status`
 //!   (`i32`, see [`status`]), and the log records the FMU sent to its logger.
-//! - [`exported_symbols`] reads the dynamic symbol table of a shared library (ELF64 parser, no
-//!   dependency on binutils).
+//! - [`exported_symbols`] and [`imported_libraries`] read a binary's export and import tables
+//!   (ELF or PE, with the `object` crate), on either platform.
 //!
 //! Nothing here hides an FMU error: every wrapper returns the status as the FMU gave it.
 
@@ -83,8 +86,10 @@ pub mod status_kind {
 /// pointer parameter receives the first variadic argument (r9). The FootContact FMU always
 /// logs with format `"%s"` and the message as that argument; for any other format this host
 /// records the format string itself as the message (it does not try to interpret `printf`
-/// directives whose arguments it cannot see). This is correct only on x86-64 System V
-/// (linux64, the only platform this FMU ships for).
+/// directives whose arguments it cannot see). The same holds on Windows x64 (win64): there a
+/// variadic call passes its arguments exactly as a non-variadic one (rcx, rdx, r8, r9, then the
+/// stack; a float would also be copied to the integer register), so the sixth pointer parameter
+/// is the first variadic argument too. These are the two platforms the FMU ships for.
 pub type Fmi2CallbackLogger = unsafe extern "C" fn(
     component_environment: Fmi2ComponentEnvironment,
     instance_name: Fmi2String,
@@ -258,7 +263,7 @@ pub fn unpack_fmu(fmu: &Path, dest: &Path) -> Result<PathBuf, String> {
 }
 
 /// `file:///…/resources` for an extracted FMU directory (absolute, percent-encoded as an RFC 8089
-/// file URI, like Python's `Path.as_uri()`).
+/// file URI, like Python's `Path.as_uri()`; see [`file_uri`]).
 pub fn resource_uri(dir: &Path) -> String {
     let abs = if dir.is_absolute() {
         dir.to_path_buf()
@@ -266,10 +271,34 @@ pub fn resource_uri(dir: &Path) -> String {
         std::env::current_dir().map(|c| c.join(dir)).unwrap_or_else(|_| dir.to_path_buf())
     };
     let abs = std::fs::canonicalize(&abs).unwrap_or(abs);
-    let path = abs.join("resources");
-    let mut uri = String::from("file://");
-    use std::os::unix::ffi::OsStrExt;
-    for &b in path.as_os_str().as_bytes() {
+    file_uri(&abs.join("resources"))
+}
+
+/// The `file:` URI of an absolute path: `file:///a/b` on Unix; on Windows `file:///C:/a/b` for a
+/// drive and `file://server/share/a` for a UNC share (the `\\?\` prefix of canonical paths
+/// removed), as Python's `Path.as_uri()` writes them.
+pub fn file_uri(path: &Path) -> String {
+    #[cfg(unix)]
+    let (prefix, bytes) = {
+        use std::os::unix::ffi::OsStrExt;
+        ("file://", path.as_os_str().as_bytes().to_vec())
+    };
+    #[cfg(windows)]
+    let (prefix, bytes) = {
+        let text = path.to_string_lossy();
+        let text = match (text.strip_prefix(r"\\?\UNC\"), text.strip_prefix(r"\\?\")) {
+            (Some(unc), _) => format!(r"\\{unc}"),
+            (None, Some(local)) => local.to_string(),
+            (None, None) => text.into_owned(),
+        };
+        let text = text.replace('\\', "/");
+        match text.strip_prefix("//") {
+            Some(unc) => ("file://", unc.as_bytes().to_vec()),
+            None => ("file:///", text.into_bytes()),
+        }
+    };
+    let mut uri = String::from(prefix);
+    for b in bytes {
         let keep = b.is_ascii_alphanumeric() || b"/-._~!$&'()*+,;=:@".contains(&b);
         if keep {
             uri.push(b as char);
@@ -280,9 +309,15 @@ pub fn resource_uri(dir: &Path) -> String {
     uri
 }
 
-/// `<dir>/binaries/linux64/<model_identifier>.so`.
+/// The FMI platform directory of the binary this host loads (`linux64` or `win64`).
+pub const PLATFORM: &str = if cfg!(windows) { "win64" } else { "linux64" };
+/// The file extension of that binary.
+pub const LIBRARY_EXTENSION: &str = if cfg!(windows) { "dll" } else { "so" };
+
+/// `<dir>/binaries/linux64/<model_identifier>.so` on Linux, `<dir>/binaries/win64/<model_identifier>.dll`
+/// on Windows.
 pub fn library_path(dir: &Path, model_identifier: &str) -> PathBuf {
-    dir.join("binaries").join("linux64").join(format!("{model_identifier}.so"))
+    dir.join("binaries").join(PLATFORM).join(format!("{model_identifier}.{LIBRARY_EXTENSION}"))
 }
 
 // ------------------------------------------------------------------------------------------
@@ -292,11 +327,13 @@ pub fn library_path(dir: &Path, model_identifier: &str) -> PathBuf {
 /// A loaded FMU shared library with all 34 FMI 2.0 CS functions resolved.
 ///
 /// The fields are the raw function pointers (call them inside `unsafe`); [`Instance`] wraps
-/// them safely. `Drop` (or [`FmuLibrary::close`]) `dlclose`s the library: share it as
-/// `Arc<FmuLibrary>` so that it outlives its instances.
+/// them safely. `Drop` (or [`FmuLibrary::close`]) unloads the library (`dlclose`,
+/// `FreeLibrary`): share it as `Arc<FmuLibrary>` so that it outlives its instances.
 #[allow(non_snake_case)]
 pub struct FmuLibrary {
-    handle: *mut c_void,
+    /// Unloaded when dropped, after which the function pointers below dangle: they are only
+    /// reachable through `&self`.
+    library: libloading::Library,
     path: PathBuf,
     pub fmi2GetTypesPlatform: Fmi2GetTypesPlatformFn,
     pub fmi2GetVersion: Fmi2GetVersionFn,
@@ -334,71 +371,59 @@ pub struct FmuLibrary {
     pub fmi2GetStringStatus: Fmi2GetStringStatusFn,
 }
 
-// SAFETY: the handle is only used for dlsym (done in `load`) and dlclose (in Drop, with
-// exclusive ownership); the function pointers are plain code addresses. Whether the FMU's
-// functions may be called concurrently is the FMU's contract (FMI: distinct instances may be
-// driven from distinct threads), not a property of this struct.
+// SAFETY: the library handle is only used to resolve symbols (in `load`) and to unload it (in
+// Drop, with exclusive ownership); the function pointers are plain code addresses. Whether the
+// FMU's functions may be called concurrently is the FMU's contract (FMI: distinct instances may
+// be driven from distinct threads), not a property of this struct.
 unsafe impl Send for FmuLibrary {}
 unsafe impl Sync for FmuLibrary {}
 
-fn dlerror_string() -> String {
-    // SAFETY: dlerror returns null or a NUL-terminated thread-local string.
-    unsafe {
-        let e = libc::dlerror();
-        if e.is_null() {
-            "unknown dlerror".into()
-        } else {
-            CStr::from_ptr(e).to_string_lossy().into_owned()
-        }
+/// Loads the shared library: `dlopen(path, RTLD_NOW | RTLD_LOCAL)` on Unix (every symbol bound
+/// at load, nothing leaked into the global namespace), `LoadLibraryExW(path, 0)` on Windows.
+///
+/// # Safety
+/// Runs the library's initialisers.
+unsafe fn open(path: &Path) -> Result<libloading::Library, libloading::Error> {
+    #[cfg(unix)]
+    {
+        use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
+        Library::open(Some(path), RTLD_NOW | RTLD_LOCAL).map(Into::into)
+    }
+    #[cfg(windows)]
+    {
+        libloading::Library::new(path)
     }
 }
 
 impl FmuLibrary {
-    /// `dlopen(path, RTLD_NOW | RTLD_LOCAL)` and resolve all 34 functions.
+    /// Loads the library at `path` and resolves all 34 functions.
+    #[allow(non_snake_case)] // the locals are named after the FMI functions
     pub fn load(path: &Path) -> Result<FmuLibrary, String> {
-        use std::os::unix::ffi::OsStrExt;
-        let cpath = CString::new(path.as_os_str().as_bytes())
-            .map_err(|_| format!("library path {} contains a NUL byte", path.display()))?;
-        // SAFETY: cpath is a valid C string; dlopen runs the library's initialisers.
-        let handle = unsafe { libc::dlopen(cpath.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
-        if handle.is_null() {
-            return Err(format!("dlopen({}) failed: {}", path.display(), dlerror_string()));
-        }
-
-        let sym = |name: &str| -> Result<*mut c_void, String> {
-            let cname = CString::new(name).expect("symbol names have no NUL");
-            // SAFETY: handle is a live dlopen handle; clear dlerror first, as the spec advises.
-            unsafe {
-                libc::dlerror();
-                let p = libc::dlsym(handle, cname.as_ptr());
-                if p.is_null() {
-                    Err(format!("{}: missing symbol {name} ({})", path.display(), dlerror_string()))
-                } else {
-                    Ok(p)
-                }
-            }
-        };
+        const LOADER: &str = if cfg!(windows) { "LoadLibrary" } else { "dlopen" };
+        // SAFETY: loading runs the FMU's initialisers, which is what loading an FMU means.
+        let library = unsafe { open(path) }.map_err(|e| format!("{LOADER}({}) failed: {e}", path.display()))?;
 
         macro_rules! resolve {
             ($($field:ident: $ty:ty),* $(,)?) => {{
-                // Resolve every symbol first, so that an error names the first missing one
-                // and the handle is closed on failure.
+                // An error names the first missing symbol; `library` is then dropped (unloaded).
                 let result: Result<FmuLibrary, String> = (|| {
-                    Ok(FmuLibrary {
-                        handle,
-                        path: path.to_path_buf(),
-                        $(
-                            // SAFETY: the symbol is the FMI function of that name, whose C
-                            // signature is the declared type (fmi2FunctionTypes.h).
-                            $field: unsafe { std::mem::transmute::<*mut c_void, $ty>(sym(stringify!($field))?) },
-                        )*
-                    })
+                    $(
+                        // SAFETY: the symbol is the FMI function of that name, whose C signature
+                        // is the declared type (fmi2FunctionTypes.h); the pointer is kept only
+                        // in the struct that owns the library.
+                        let $field: $ty = unsafe {
+                            *library.get::<$ty>(stringify!($field)).map_err(|e| {
+                                format!("{}: missing symbol {} ({e})", path.display(), stringify!($field))
+                            })?
+                        };
+                    )*
+                    Ok(FmuLibrary { library, path: path.to_path_buf(), $($field,)* })
                 })();
                 result
             }};
         }
 
-        let lib = resolve!(
+        resolve!(
             fmi2GetTypesPlatform: Fmi2GetTypesPlatformFn,
             fmi2GetVersion: Fmi2GetVersionFn,
             fmi2SetDebugLogging: Fmi2SetDebugLoggingFn,
@@ -433,15 +458,10 @@ impl FmuLibrary {
             fmi2GetIntegerStatus: Fmi2GetIntegerStatusFn,
             fmi2GetBooleanStatus: Fmi2GetBooleanStatusFn,
             fmi2GetStringStatus: Fmi2GetStringStatusFn,
-        );
-        if lib.is_err() {
-            // SAFETY: handle came from dlopen and no FmuLibrary owns it.
-            unsafe { libc::dlclose(handle) };
-        }
-        lib
+        )
     }
 
-    /// Loads `binaries/linux64/<model_identifier>.so` of an extracted FMU.
+    /// Loads [`library_path`] of an extracted FMU.
     pub fn load_unpacked(dir: &Path, model_identifier: &str) -> Result<FmuLibrary, String> {
         FmuLibrary::load(&library_path(dir, model_identifier))
     }
@@ -462,20 +482,23 @@ impl FmuLibrary {
         unsafe { c_str_to_string((self.fmi2GetTypesPlatform)()) }
     }
 
-    /// `dlclose` now (same as dropping). With `-z nodelete` the code stays mapped.
-    pub fn close(self) {
-        drop(self)
+    /// Unloads the library now (`dlclose`, `FreeLibrary`), reporting the loader's error. On
+    /// Linux the code stays mapped (`-z nodelete`); on Windows it is unmapped.
+    pub fn close(self) -> Result<(), String> {
+        let path = self.path;
+        self.library.close().map_err(|e| format!("unloading {} failed: {e}", path.display()))
     }
 }
 
-impl Drop for FmuLibrary {
-    fn drop(&mut self) {
-        if !self.handle.is_null() {
-            // SAFETY: the handle came from dlopen and is closed exactly once.
-            unsafe { libc::dlclose(self.handle) };
-            self.handle = std::ptr::null_mut();
-        }
-    }
+/// Whether the library at `path` is mapped into this process now (`dlopen` with
+/// `RTLD_NOLOAD`, `GetModuleHandleExW`; neither loads it).
+pub fn library_is_loaded(path: &Path) -> bool {
+    #[cfg(unix)]
+    // SAFETY: RTLD_NOLOAD never loads, so no initialiser runs; the handle only drops a reference.
+    let probe = unsafe { libloading::os::unix::Library::open(Some(path), libc::RTLD_NOW | libc::RTLD_NOLOAD) };
+    #[cfg(windows)]
+    let probe = libloading::os::windows::Library::open_already_loaded(path);
+    probe.is_ok()
 }
 
 impl std::fmt::Debug for FmuLibrary {
@@ -1010,97 +1033,41 @@ pub fn check(inst: &Instance, call: &str, s: i32) -> Result<(), String> {
 // Exported symbols
 // ------------------------------------------------------------------------------------------
 
-/// The defined global/weak symbols of the dynamic symbol table (`.dynsym`) of an ELF64
-/// little-endian shared library: what `nm -D --defined-only` lists (without version suffixes),
-/// sorted and deduplicated.
-pub fn exported_symbols(so: &Path) -> Result<Vec<String>, String> {
-    let data = std::fs::read(so).map_err(|e| format!("cannot read {}: {e}", so.display()))?;
-    parse_dynsym(&data).map_err(|e| format!("{}: {e}", so.display()))
+/// The names a shared library exports, sorted and deduplicated: for ELF the defined global/weak
+/// symbols of the dynamic symbol table (what `nm -D --defined-only` lists, without version
+/// suffixes), for PE the export directory's names (what `objdump -p` lists).
+pub fn exported_symbols(library: &Path) -> Result<Vec<String>, String> {
+    read_table(library, |file| {
+        use object::Object;
+        let exports = file.exports().map_err(|e| e.to_string())?;
+        exports
+            .map(|e| match e.map_err(|e| e.to_string())?.name() {
+                object::NameOrOrdinal::Name(name) => Ok(String::from_utf8_lossy(name).into_owned()),
+                // An export by ordinal only (none in an FMU, which is looked up by name).
+                object::NameOrOrdinal::Ordinal(ordinal) => Ok(format!("#{ordinal}")),
+            })
+            .collect()
+    })
 }
 
-fn parse_dynsym(d: &[u8]) -> Result<Vec<String>, String> {
-    let rd = |off: usize, n: usize| -> Result<&[u8], String> {
-        d.get(off..off.checked_add(n).ok_or("offset overflow")?)
-            .ok_or_else(|| format!("truncated ELF (need {n} bytes at {off})"))
-    };
-    let u16_at = |off: usize| -> Result<u16, String> { Ok(u16::from_le_bytes(rd(off, 2)?.try_into().unwrap())) };
-    let u32_at = |off: usize| -> Result<u32, String> { Ok(u32::from_le_bytes(rd(off, 4)?.try_into().unwrap())) };
-    let u64_at = |off: usize| -> Result<u64, String> { Ok(u64::from_le_bytes(rd(off, 8)?.try_into().unwrap())) };
+/// The libraries a shared library needs, sorted and deduplicated: ELF's `DT_NEEDED` entries
+/// (what `readelf -d` lists as NEEDED), PE's import and delay-import DLL names (`objdump -p`'s
+/// "DLL Name").
+pub fn imported_libraries(library: &Path) -> Result<Vec<String>, String> {
+    read_table(library, |file| {
+        use object::Object;
+        let libraries = file.import_libraries().map_err(|e| e.to_string())?;
+        libraries
+            .map(|l| l.map(|l| String::from_utf8_lossy(l.name()).into_owned()).map_err(|e| e.to_string()))
+            .collect()
+    })
+}
 
-    if rd(0, 4)? != b"\x7fELF" {
-        return Err("not an ELF file".into());
-    }
-    if rd(4, 1)?[0] != 2 {
-        return Err("not a 64-bit ELF file".into());
-    }
-    if rd(5, 1)?[0] != 1 {
-        return Err("not a little-endian ELF file".into());
-    }
-    let shoff = u64_at(0x28)? as usize;
-    let shentsize = u16_at(0x3A)? as usize;
-    let shnum = u16_at(0x3C)? as usize;
-    if shoff == 0 || shnum == 0 {
-        return Err("no section headers".into());
-    }
-    if shentsize < 64 {
-        return Err("bad section header size".into());
-    }
-    struct Sh {
-        sh_type: u32,
-        offset: usize,
-        size: usize,
-        link: usize,
-        entsize: usize,
-    }
-    let sh = |i: usize| -> Result<Sh, String> {
-        let b = shoff + i * shentsize;
-        Ok(Sh {
-            sh_type: u32_at(b + 4)?,
-            offset: u64_at(b + 0x18)? as usize,
-            size: u64_at(b + 0x20)? as usize,
-            link: u32_at(b + 0x28)? as usize,
-            entsize: u64_at(b + 0x38)? as usize,
-        })
-    };
-    const SHT_DYNSYM: u32 = 11;
-    let mut names = Vec::new();
-    for i in 0..shnum {
-        let s = sh(i)?;
-        if s.sh_type != SHT_DYNSYM {
-            continue;
-        }
-        if s.link >= shnum {
-            return Err("bad .dynsym string table link".into());
-        }
-        let strtab = sh(s.link)?;
-        let strs = rd(strtab.offset, strtab.size)?;
-        let entsize = if s.entsize == 0 { 24 } else { s.entsize };
-        for k in 0..s.size / entsize {
-            let e = s.offset + k * entsize;
-            let st_name = u32_at(e)? as usize;
-            let st_info = rd(e + 4, 1)?[0];
-            let st_shndx = u16_at(e + 6)?;
-            let bind = st_info >> 4;
-            let typ = st_info & 0xf;
-            const STB_GLOBAL: u8 = 1;
-            const STB_WEAK: u8 = 2;
-            const STB_GNU_UNIQUE: u8 = 10;
-            const STT_SECTION: u8 = 3;
-            const STT_FILE: u8 = 4;
-            if st_shndx == 0 || !matches!(bind, STB_GLOBAL | STB_WEAK | STB_GNU_UNIQUE) {
-                continue;
-            }
-            if typ == STT_SECTION || typ == STT_FILE {
-                continue;
-            }
-            let tail = strs.get(st_name..).ok_or("bad symbol name offset")?;
-            let end = tail.iter().position(|&c| c == 0).ok_or("unterminated symbol name")?;
-            let name = String::from_utf8_lossy(&tail[..end]).into_owned();
-            if !name.is_empty() {
-                names.push(name);
-            }
-        }
-    }
+fn read_table(library: &Path, table: impl Fn(&object::File) -> Result<Vec<String>, String>) -> Result<Vec<String>, String> {
+    let data = std::fs::read(library).map_err(|e| format!("cannot read {}: {e}", library.display()))?;
+    let file = object::File::parse(&*data).map_err(|e| format!("{}: not an ELF or PE binary: {e}", library.display()))?;
+    let mut names = table(&file).map_err(|e| format!("{}: {e}", library.display()))?;
+    names.retain(|n| !n.is_empty());
     names.sort();
     names.dedup();
     Ok(names)
@@ -1250,11 +1217,25 @@ mod tests {
     }
 
     #[test]
+    fn imported_libraries_agree_with_readelf() {
+        let lib = Path::new("/lib/x86_64-linux-gnu/libm.so.6");
+        let Ok(out) = std::process::Command::new("readelf").arg("-d").arg(lib).output() else { return };
+        let mut theirs: Vec<String> = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .filter(|l| l.contains("(NEEDED)"))
+            .filter_map(|l| l.split('[').nth(1).and_then(|s| s.split(']').next()).map(str::to_string))
+            .collect();
+        theirs.sort();
+        assert!(!theirs.is_empty());
+        assert_eq!(imported_libraries(lib).unwrap(), theirs);
+    }
+
+    #[test]
     fn exported_symbols_rejects_non_elf() {
         let d = temp_dir("nonelf");
         let p = d.join("x.so");
         std::fs::write(&p, "hello").unwrap();
-        assert!(exported_symbols(&p).unwrap_err().contains("not an ELF"));
+        assert!(exported_symbols(&p).unwrap_err().contains("not an ELF or PE"));
         std::fs::remove_dir_all(&d).unwrap();
     }
 

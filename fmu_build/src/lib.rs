@@ -1,18 +1,20 @@
 //! Packaging of FootContact.fmu and a minimal FMI 2.0 host (dlopen) for tests and the CLI.
 //!
-//! [`build_fmu`] compiles the model's cdylib with cargo and calls [`package_fmu`], which writes
-//! the `.fmu` (a zip) with:
+//! [`build_fmu`] compiles the model's cdylib with cargo for each of [`PLATFORMS`] and calls
+//! [`package_fmu`], which writes the `.fmu` (a zip) with:
 //!
 //! | entry | content |
 //! |---|---|
-//! | `binaries/linux64/FootContact.so` | the cdylib (`libfootcontact.so`), mode 0755 |
+//! | `binaries/linux64/FootContact.so` | the cdylib for x86-64 Linux (`libfootcontact.so`), mode 0755 |
+//! | `binaries/win64/FootContact.dll` | the cdylib for x86-64 Windows (`footcontact.dll`, MinGW-w64), mode 0755 |
 //! | `documentation/index.html` | [`documentation::documentation_html`], mode 0644 |
 //! | `modelDescription.xml` | [`model_description::xml::model_description_xml`], mode 0644 |
 //! | `resources/foot-types/{normal,flat,cavus}.json` | [`FOOT_TYPE_FILES`]: the foot-model paper's foot types as `parameters.file` sets, mode 0644 |
 //!
 //! The archive is reproducible: entries in sorted order, the zip epoch (1980-01-01 00:00) as
 //! every timestamp, fixed permissions and `System::Unix`, deflate at a fixed level, no extra
-//! fields. The same `.so` always gives the same bytes.
+//! fields. The same binaries always give the same bytes (and the binaries are reproducible too:
+//! the DLL is linked without a time stamp, see build.rs).
 
 pub mod documentation;
 pub mod host;
@@ -24,8 +26,39 @@ use std::process::Command;
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, System, ZipWriter};
 
-/// Path of the binary inside the FMU.
-pub const FMU_BINARY_ENTRY: &str = "binaries/linux64/FootContact.so";
+/// A platform the FMU carries a binary for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Platform {
+    /// The Rust target triple; `None` builds for the machine's own target (x86-64 Linux), in the
+    /// target directory that `cargo test --release` shares.
+    pub rust_target: Option<&'static str>,
+    /// The file cargo makes of the cdylib.
+    pub cdylib_file_name: &'static str,
+    /// Its path inside the FMU.
+    pub fmu_entry: &'static str,
+    /// What the build needs beyond the Rust toolchain (said when it fails).
+    pub needs: &'static str,
+}
+
+/// The platforms of the FMU. macOS (`darwin64`) is not among them: linking for it needs Apple's
+/// SDK, which cannot be installed on the Linux machines that build and test this FMU.
+pub const PLATFORMS: [Platform; 2] = [
+    Platform {
+        rust_target: None,
+        cdylib_file_name: "libfootcontact.so",
+        fmu_entry: "binaries/linux64/FootContact.so",
+        needs: "an x86-64 Linux machine",
+    },
+    Platform {
+        rust_target: Some(WINDOWS_TARGET),
+        cdylib_file_name: "footcontact.dll",
+        fmu_entry: "binaries/win64/FootContact.dll",
+        needs: "the Rust target (`rustup target add x86_64-pc-windows-gnu`) and MinGW-w64's linker \
+                x86_64-w64-mingw32-gcc (`apt-get install gcc-mingw-w64-x86-64`); .ci/run installs both",
+    },
+];
+/// The Rust target of the Windows binary.
+pub const WINDOWS_TARGET: &str = "x86_64-pc-windows-gnu";
 /// Path of the documentation inside the FMU.
 pub const FMU_DOCUMENTATION_ENTRY: &str = "documentation/index.html";
 /// Path of the model description inside the FMU.
@@ -40,9 +73,8 @@ pub const FOOT_TYPE_FILES: [(&str, &str); 3] = [
 ];
 /// File name of the FMU written by [`build_fmu`] (under `<target dir>/fmu/`).
 pub const FMU_FILE_NAME: &str = "FootContact.fmu";
-/// The cargo package whose cdylib is the FMU binary, and the file cargo makes of it.
+/// The cargo package whose cdylib is the FMU binary.
 pub const MODEL_PACKAGE: &str = "footcontact";
-pub const CDYLIB_FILE_NAME: &str = "libfootcontact.so";
 
 /// Deflate level (flate2 backend); fixed so that the output never depends on a default.
 const DEFLATE_LEVEL: i64 = 6;
@@ -61,34 +93,53 @@ pub fn fmu_path(workspace_root: &Path) -> PathBuf {
     target_dir(workspace_root).join("fmu").join(FMU_FILE_NAME)
 }
 
-/// Builds the release cdylib (`cargo build --release --lib -p footcontact`, with `$CARGO` if
-/// set, else `cargo`; output inherited) in `workspace_root` and packages it into
-/// `<target dir>/fmu/FootContact.fmu`. Returns the path of the FMU.
+/// Where cargo writes the release cdylib of `platform`.
+pub fn cdylib_path(workspace_root: &Path, platform: &Platform) -> PathBuf {
+    let dir = target_dir(workspace_root);
+    let dir = match platform.rust_target {
+        Some(target) => dir.join(target),
+        None => dir,
+    };
+    dir.join("release").join(platform.cdylib_file_name)
+}
+
+/// Builds the release cdylib for every platform (`cargo build --release --lib -p footcontact
+/// [--target T]`, with `$CARGO` if set, else `cargo`; output inherited) in `workspace_root` and
+/// packages them into `<target dir>/fmu/FootContact.fmu`. Returns the path of the FMU.
 pub fn build_fmu(workspace_root: &Path) -> Result<PathBuf, String> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let status = Command::new(&cargo)
-        .args(["build", "--release", "--lib", "-p", MODEL_PACKAGE])
-        .current_dir(workspace_root)
-        .status()
-        .map_err(|e| format!("cannot run {}: {e}", Path::new(&cargo).display()))?;
-    if !status.success() {
-        return Err(format!("cargo build --release --lib -p {MODEL_PACKAGE} failed ({status})"));
-    }
-    let so = target_dir(workspace_root).join("release").join(CDYLIB_FILE_NAME);
-    if !so.is_file() {
-        return Err(format!("cargo build succeeded but {} does not exist", so.display()));
+    let mut binaries = Vec::new();
+    for platform in &PLATFORMS {
+        let mut args = vec!["build", "--release", "--lib", "-p", MODEL_PACKAGE];
+        args.extend(platform.rust_target.iter().flat_map(|t| ["--target", t]));
+        let status = Command::new(&cargo)
+            .args(&args)
+            .current_dir(workspace_root)
+            .status()
+            .map_err(|e| format!("cannot run {}: {e}", Path::new(&cargo).display()))?;
+        if !status.success() {
+            return Err(format!("cargo {} failed ({status}); {} needs {}", args.join(" "), platform.fmu_entry, platform.needs));
+        }
+        let path = cdylib_path(workspace_root, platform);
+        if !path.is_file() {
+            return Err(format!("cargo build succeeded but {} does not exist", path.display()));
+        }
+        binaries.push((platform.fmu_entry, path));
     }
     let out = fmu_path(workspace_root);
-    package_fmu(&so, &out)?;
+    package_fmu(&binaries, &out)?;
     Ok(out)
 }
 
-/// Writes the FMU for the shared library `so_path` to `out_path` (parent directories are
-/// created; the file is written to a temporary name and renamed, so readers never see half an
-/// archive). Byte-identical output for identical input.
-pub fn package_fmu(so_path: &Path, out_path: &Path) -> Result<(), String> {
-    let so = std::fs::read(so_path).map_err(|e| format!("cannot read {}: {e}", so_path.display()))?;
-    let bytes = fmu_bytes(&so)?;
+/// Writes the FMU with `binaries` (entry in the FMU, file to read) to `out_path` (parent
+/// directories are created; the file is written to a temporary name and renamed, so readers
+/// never see half an archive). Byte-identical output for identical input.
+pub fn package_fmu(binaries: &[(&'static str, PathBuf)], out_path: &Path) -> Result<(), String> {
+    let binaries = binaries
+        .iter()
+        .map(|(entry, path)| Ok((*entry, std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?)))
+        .collect::<Result<Vec<_>, String>>()?;
+    let bytes = fmu_bytes(&binaries)?;
     if let Some(dir) = out_path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
@@ -103,22 +154,23 @@ pub fn package_fmu(so_path: &Path, out_path: &Path) -> Result<(), String> {
     })
 }
 
-/// The FMU's entries: (path, content, unix permissions), sorted by path.
-pub fn fmu_entries(so: &[u8]) -> Vec<(&'static str, Vec<u8>, u32)> {
-    let mut entries = vec![
-        (FMU_BINARY_ENTRY, so.to_vec(), 0o755),
+/// The FMU's entries: (path, content, unix permissions), sorted by path, for the binaries
+/// (entry in the FMU, content).
+pub fn fmu_entries(binaries: &[(&'static str, Vec<u8>)]) -> Vec<(&'static str, Vec<u8>, u32)> {
+    let mut entries: Vec<_> = binaries.iter().map(|(entry, content)| (*entry, content.clone(), 0o755)).collect();
+    entries.extend([
         (FMU_DOCUMENTATION_ENTRY, documentation::documentation_html().into_bytes(), 0o644),
         (FMU_MODEL_DESCRIPTION_ENTRY, model_description::xml::model_description_xml().into_bytes(), 0o644),
-    ];
+    ]);
     entries.extend(FOOT_TYPE_FILES.map(|(name, text)| (name, text.as_bytes().to_vec(), 0o644)));
     entries.sort_by(|a, b| a.0.cmp(b.0));
     entries
 }
 
-/// The FMU (zip archive) as bytes, for the shared library content `so`.
-pub fn fmu_bytes(so: &[u8]) -> Result<Vec<u8>, String> {
+/// The FMU (zip archive) as bytes, for the binaries (entry in the FMU, content).
+pub fn fmu_bytes(binaries: &[(&'static str, Vec<u8>)]) -> Result<Vec<u8>, String> {
     let mut zip = ZipWriter::new(Cursor::new(Vec::new()));
-    for (name, content, mode) in fmu_entries(so) {
+    for (name, content, mode) in fmu_entries(binaries) {
         let options = SimpleFileOptions::default()
             .compression_method(CompressionMethod::Deflated)
             .compression_level(Some(DEFLATE_LEVEL))
@@ -150,25 +202,35 @@ mod tests {
         dir
     }
 
-    fn dummy_so(dir: &Path) -> PathBuf {
-        let so = dir.join("libdummy.so");
-        // Not a loadable library: the packaging does not look inside the binary.
-        let content: Vec<u8> = (0..200_000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
-        std::fs::write(&so, content).unwrap();
-        so
+    /// One file per platform, each with its own content. Not loadable libraries: the packaging
+    /// does not look inside the binaries.
+    fn dummy_binaries(dir: &Path) -> Vec<(&'static str, PathBuf)> {
+        PLATFORMS
+            .iter()
+            .enumerate()
+            .map(|(k, platform)| {
+                let path = dir.join(platform.cdylib_file_name);
+                let seed = 2_654_435_761u32.wrapping_add(k as u32);
+                let content: Vec<u8> = (0..200_000u32).map(|i| (i.wrapping_mul(seed) >> 24) as u8).collect();
+                std::fs::write(&path, content).unwrap();
+                (platform.fmu_entry, path)
+            })
+            .collect()
     }
 
     #[test]
     fn packaging_twice_gives_identical_bytes() {
         let dir = scratch_dir();
-        let so = dummy_so(&dir);
+        let binaries = dummy_binaries(&dir);
         let a = dir.join("a").join("FootContact.fmu");
         let b = dir.join("b").join("FootContact.fmu");
-        package_fmu(&so, &a).unwrap();
-        // A different mtime on the input must not matter.
+        package_fmu(&binaries, &a).unwrap();
+        // A different mtime on the inputs must not matter.
         std::thread::sleep(std::time::Duration::from_millis(1100));
-        std::fs::write(&so, std::fs::read(&so).unwrap()).unwrap();
-        package_fmu(&so, &b).unwrap();
+        for (_, path) in &binaries {
+            std::fs::write(path, std::fs::read(path).unwrap()).unwrap();
+        }
+        package_fmu(&binaries, &b).unwrap();
         let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
         assert!(!a.is_empty());
         assert_eq!(a, b);
@@ -178,16 +240,17 @@ mod tests {
     #[test]
     fn fmu_contains_the_required_entries_with_fixed_metadata() {
         let dir = scratch_dir();
-        let so = dummy_so(&dir);
+        let binaries = dummy_binaries(&dir);
         let out = dir.join("FootContact.fmu");
-        package_fmu(&so, &out).unwrap();
+        package_fmu(&binaries, &out).unwrap();
         let mut archive = zip::ZipArchive::new(std::fs::File::open(&out).unwrap()).unwrap();
         let names: Vec<String> = (0..archive.len()).map(|i| archive.by_index(i).unwrap().name().unwrap().into_owned()).collect();
         let mut sorted = names.clone();
         sorted.sort();
-        assert_eq!(names.len(), 3 + FOOT_TYPE_FILES.len());
+        assert_eq!(names.len(), PLATFORMS.len() + 2 + FOOT_TYPE_FILES.len());
         assert_eq!(names, sorted, "entries in sorted order");
-        let mut expected = vec![(FMU_BINARY_ENTRY, 0o755), (FMU_DOCUMENTATION_ENTRY, 0o644), (FMU_MODEL_DESCRIPTION_ENTRY, 0o644)];
+        let mut expected = vec![(FMU_DOCUMENTATION_ENTRY, 0o644), (FMU_MODEL_DESCRIPTION_ENTRY, 0o644)];
+        expected.extend(PLATFORMS.map(|p| (p.fmu_entry, 0o755)));
         expected.extend(FOOT_TYPE_FILES.map(|(name, _)| (name, 0o644)));
         for (name, mode) in expected {
             let mut f = archive.by_name(name).unwrap_or_else(|_| panic!("{name} missing"));
@@ -197,8 +260,9 @@ mod tests {
             assert_eq!((t.year(), t.month(), t.day(), t.hour(), t.minute()), (1980, 1, 1, 0, 0));
             let mut content = Vec::new();
             f.read_to_end(&mut content).unwrap();
+            let binary = binaries.iter().find(|(entry, _)| *entry == name);
             match name {
-                FMU_BINARY_ENTRY => assert_eq!(content, std::fs::read(&so).unwrap()),
+                _ if binary.is_some() => assert_eq!(content, std::fs::read(&binary.unwrap().1).unwrap(), "{name}"),
                 FMU_MODEL_DESCRIPTION_ENTRY => {
                     assert_eq!(content, model_description::xml::model_description_xml().into_bytes())
                 }
@@ -210,10 +274,12 @@ mod tests {
     }
 
     #[test]
-    fn missing_so_is_an_error_naming_the_file() {
+    fn a_missing_binary_is_an_error_naming_the_file() {
         let dir = scratch_dir();
-        let err = package_fmu(&dir.join("nope.so"), &dir.join("x.fmu")).unwrap_err();
-        assert!(err.contains("nope.so"), "{err}");
+        let mut binaries = dummy_binaries(&dir);
+        binaries[1].1 = dir.join("nope.dll");
+        let err = package_fmu(&binaries, &dir.join("x.fmu")).unwrap_err();
+        assert!(err.contains("nope.dll"), "{err}");
         assert!(!dir.join("x.fmu").exists());
         std::fs::remove_dir_all(dir).unwrap();
     }
@@ -239,9 +305,9 @@ mod tests {
             return;
         }
         let dir = scratch_dir();
-        let so = dummy_so(&dir);
+        let binaries = dummy_binaries(&dir);
         let out = dir.join("FootContact.fmu");
-        package_fmu(&so, &out).unwrap();
+        package_fmu(&binaries, &out).unwrap();
         let script = "import sys\nfrom fmpy.validation import validate_fmu\n\
                       p = validate_fmu(sys.argv[1])\nprint('\\n'.join(p))\nsys.exit(1 if p else 0)\n";
         let o = Command::new(&python).args(["-c", script]).arg(&out).output().unwrap();

@@ -35,12 +35,13 @@ fn rand_suffix() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
+/// The binary of this platform in the FMU (`FootContact.so`, or `FootContact.dll` on Windows).
 pub fn so_path() -> PathBuf {
     fmu_build::host::library_path(unpacked_fmu(), model_description::MODEL_IDENTIFIER)
 }
 
 pub fn library() -> Arc<FmuLibrary> {
-    Arc::new(FmuLibrary::load(&so_path()).expect("loading FootContact.so"))
+    Arc::new(FmuLibrary::load(&so_path()).expect("loading the FMU's binary"))
 }
 
 pub fn guid() -> String {
@@ -87,6 +88,19 @@ pub fn trial() -> &'static [(f64, [f64; 26])] {
             .collect()
     })
 }
+
+/// The DLLs the Windows binary may import: Windows' own, and the C runtime msvcrt.dll that
+/// MinGW-w64 links against (every Windows has it). No MinGW runtime DLL (libgcc_s_seh-1.dll,
+/// libwinpthread-1.dll): the Rust target links those parts statically.
+pub const WINDOWS_SYSTEM_DLLS: [&str; 7] = [
+    "api-ms-win-core-synch-l1-2-0.dll",
+    "bcryptprimitives.dll",
+    "kernel32.dll",
+    "msvcrt.dll",
+    "ntdll.dll",
+    "userenv.dll",
+    "ws2_32.dll",
+];
 
 pub const OK: i32 = 0;
 pub const DISCARD: i32 = 2;

@@ -3,6 +3,7 @@
 import re
 import zipfile
 
+import fmpy
 from fmpy.validation import validate_fmu
 
 from footcontact_testlib import CORE_OUTPUTS, INPUT_NAMES
@@ -19,9 +20,15 @@ def test_archive_layout(fmu_path):
         names = set(zf.namelist())
     assert "modelDescription.xml" in names
     assert "binaries/linux64/FootContact.so" in names
+    assert "binaries/win64/FootContact.dll" in names
     assert "documentation/index.html" in names
     # The foot-model paper's foot types as parameters.file sets (relative to resources/).
     assert {f"resources/foot-types/{t}.json" for t in ("normal", "flat", "cavus")} <= names
+
+
+def test_fmpy_sees_the_linux_and_windows_binaries(fmu_path):
+    # What FMPy checks before it loads an FMU on a platform; no darwin64 (README: Platforms).
+    assert sorted(fmpy.supported_platforms(fmu_path)) == ["linux64", "win64"]
 
 
 def test_fmi_version_co_simulation_and_identifier(model_description):
