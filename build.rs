@@ -2,9 +2,9 @@
 //! written from the same table and the binary can never disagree; and links the cdylib:
 //! - Linux: so that hosts may `dlclose` it while their threads live on (a Rust thread-local
 //!   destructor left behind in an unmapped library crashes the host when such a thread exits);
-//! - Windows (mingw): without the link time stamp in the PE header, so that the same source gives
-//!   the same DLL (the FMU is reproducible), and with the C runtime's own helpers (libgcc,
-//!   winpthreads) linked in, so that the DLL needs only Windows' system DLLs.
+//! - Windows (MinGW-w64): without the link time stamp in the PE header, so that the same source
+//!   gives the same DLL and the FMU stays reproducible. (The Rust target links MinGW's own runtime
+//!   statically: the DLL needs only Windows' system DLLs and msvcrt.dll, as the tests check.)
 fn main() {
     let guid = model_description::guid();
     println!("cargo:rustc-env=FOOTCONTACT_GUID={guid}");

@@ -79,6 +79,13 @@ if [ ! -f "$WINEPREFIX/system.reg" ]; then
   mkdir -p "$WINEPREFIX"
   "$WINE" wineboot -i
 fi
+# Wine 8 (Debian bookworm) lacks bcryptprimitives.dll, which Windows 10+ has and Rust's standard
+# library imports (ProcessPrng); a later Wine puts its own in system32. tests/wine/ has a stand-in.
+SYSTEM32="$WINEPREFIX/drive_c/windows/system32"
+if [ ! -f "$SYSTEM32/bcryptprimitives.dll" ]; then
+  step "Wine: bcryptprimitives.dll stand-in (tests/wine/bcryptprimitives.c) into $SYSTEM32"
+  x86_64-w64-mingw32-gcc -shared -O2 -s -o "$SYSTEM32/bcryptprimitives.dll" tests/wine/bcryptprimitives.c -ladvapi32
+fi
 # --- end Windows binary ------------------------------------------------------------------------
 
 step "Rust tests: cargo test --workspace --release"
