@@ -28,24 +28,24 @@ fn parse(uri: &str, platform: Platform) -> Result<String, String> {
         Some(after) => after.split_at(after.find('/').unwrap_or(after.len())),
         None => ("", rest.as_str()),
     };
+    let local = host.is_empty() || host.eq_ignore_ascii_case("localhost");
+    let not_absolute = || format!("fmuResourceLocation = \"{uri}\" is not an absolute path");
+    if platform == Platform::Unix {
+        if !local {
+            return Err(format!("fmuResourceLocation = \"{uri}\" names the remote host \"{host}\""));
+        }
+        if !path.starts_with('/') {
+            return Err(not_absolute());
+        }
+    }
     if malformed_escape(path) {
         return Err(format!("fmuResourceLocation = \"{uri}\" has a malformed percent escape"));
     }
     let path = percent_encoding::percent_decode_str(path)
         .decode_utf8()
         .map_err(|_| format!("fmuResourceLocation = \"{uri}\": percent escapes are not UTF-8"))?;
-    let local = host.is_empty() || host.eq_ignore_ascii_case("localhost");
-    let not_absolute = || format!("fmuResourceLocation = \"{uri}\" is not an absolute path");
     match platform {
-        Platform::Unix => {
-            if !local {
-                return Err(format!("fmuResourceLocation = \"{uri}\" names the remote host \"{host}\""));
-            }
-            if !path.starts_with('/') {
-                return Err(not_absolute());
-            }
-            Ok(path.into_owned())
-        }
+        Platform::Unix => Ok(path.into_owned()),
         Platform::Windows => {
             let path = if starts_with_drive(host) {
                 // file://C:/p: the drive taken for a host name.
