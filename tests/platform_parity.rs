@@ -126,7 +126,7 @@ fn compare(what: &str, first_sample: usize, linux: &[f64], windows: &[f64]) -> (
 #[test]
 #[cfg(unix)]
 fn the_windows_binary_matches_the_linux_one_and_their_states_cross_over() {
-    let Some(windows_test) = std::env::var_os("FOOTCONTACT_WINDOWS_PARITY_TEST") else {
+    let Some(windows_test) = std::env::var_os("FOOTCONTACT_WINDOWS_PARITY_TEST").filter(|v| !v.is_empty()) else {
         assert!(
             std::env::var("FOOTCONTACT_REQUIRE_WINE").as_deref() != Ok("1"),
             "FOOTCONTACT_REQUIRE_WINE=1 but FOOTCONTACT_WINDOWS_PARITY_TEST (this test built for Windows) is not set"
@@ -188,4 +188,11 @@ fn the_fmu_carries_a_windows_dll_that_exports_the_34_functions_and_needs_only_sy
     for lib in needed {
         assert!(WINDOWS_SYSTEM_DLLS.contains(&lib.to_ascii_lowercase().as_str()), "unexpected DLL dependency {lib}");
     }
+    // x86-64 code, and no link time stamp (build.rs: --no-insert-timestamp), the one thing that
+    // would make two links of the same code differ.
+    let data = std::fs::read(&dll).unwrap();
+    let pe = object::read::pe::PeFile64::parse(&*data).unwrap();
+    let header = &pe.nt_headers().file_header;
+    assert_eq!(header.machine.get(object::LittleEndian), object::pe::IMAGE_FILE_MACHINE_AMD64);
+    assert_eq!(header.time_date_stamp.get(object::LittleEndian), 0, "the DLL carries a link time stamp");
 }
