@@ -32,6 +32,9 @@ if ! .venv/bin/python -c 'import sys; sys.exit(sys.version_info < (3, 9))' >/dev
   "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+# The project's Python package (python/: footcontact_opensim, the footcontact-predict command),
+# editable so that it reads the repository's data and FMU in place.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -e python/
 # fmu_build's own test validates a packaged FMU with FMPy: give it this venv and make it required.
 export FMPY_PYTHON="$ROOT/.venv/bin/python"
 export FMU_BUILD_REQUIRE_FMPY=1

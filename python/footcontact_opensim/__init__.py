@@ -1,7 +1,8 @@
 """OpenSim <-> FootContact FMU: frames, units and forces done once.
 
-Used by the two OpenSim workflows next to this file (`inverse_dynamics.py`,
-`closed_loop.py`) and by `tests/python/test_opensim.py`.
+The package of the project's OpenSim tools. This module is shared by the OpenSim workflows in
+`examples/opensim/` (`inverse_dynamics.py`, `closed_loop.py`), by the prediction tool
+(`footcontact_opensim.predict`, the `footcontact-predict` command) and by the tests.
 
 Conventions (both sides use them, so the mapping is an identity of quantities, not a
 transformation): OpenSim ground is X forward, Y up, Z right, SI units. The FMU's inputs for a
@@ -376,10 +377,13 @@ def external_load_rows(outputs: np.ndarray) -> np.ndarray:
     return np.hstack([outputs_block(outputs, "grf.force"), outputs_block(outputs, "grf.cop"), torque])
 
 
-def write_external_loads(mot: Path, xml: Path, time: np.ndarray, loads: dict[str, np.ndarray], name="grf_predicted"):
+def write_external_loads(mot: Path, xml: Path, time: np.ndarray, loads: dict[str, np.ndarray], name="grf_predicted",
+                         bodies: dict[str, str] | None = None, relative_data_file: bool = False):
     """Write an ExternalLoads pair: `mot` with the grf_walk.mot columns of each side in `loads`
     ({side: (N, 9) rows from `external_load_rows`}) and `xml` applying them to calcn_<side>
-    (force and point in ground), like grf_walk.xml."""
+    (or `bodies[side]`; force and point in ground), like grf_walk.xml. The xml names the data
+    file by its absolute path, or by its name alone (`relative_data_file`: OpenSim's tools look
+    for it next to the xml, so the pair can be moved together)."""
     import opensim as osim
 
     labels, columns = [], []
@@ -402,14 +406,14 @@ def write_external_loads(mot: Path, xml: Path, time: np.ndarray, loads: dict[str
             continue
         f = osim.ExternalForce()
         f.setName(f"{'Right' if side == 'r' else 'Left'}_GRF")
-        f.setAppliedToBodyName(f"calcn_{side}")
+        f.setAppliedToBodyName(bodies[side] if bodies else f"calcn_{side}")
         f.setForceExpressedInBodyName("ground")
         f.setPointExpressedInBodyName("ground")
         f.setForceIdentifier(f"ground_force_{side}_v")
         f.setPointIdentifier(f"ground_force_{side}_p")
         f.setTorqueIdentifier(f"ground_torque_{side}_")
         ext.cloneAndAppend(f)
-    ext.setDataFileName(str(Path(mot).resolve()))
+    ext.setDataFileName(Path(mot).name if relative_data_file else str(Path(mot).resolve()))
     ext.printToXML(str(xml))
 
 

@@ -1,0 +1,509 @@
+"""footcontact-predict: ground reactions and inverse dynamics without force plates, for an OpenSim
+trial (model + IK motion), by dynamic consistency.
+
+The body's equations of motion give the total external wrench (inverse dynamics with no external
+load); two FootContact FMU instances, driven by the feet's kinematics, say how it is shared
+between the feet and where each foot's centre of pressure lies (`distribution.py`: the
+formulation). The predicted loads are written as an OpenSim ExternalLoads pair and OpenSim's
+InverseDynamicsTool is run with them (and with the measured loads, when given, to compare).
+
+    footcontact-predict [--model M.osim --motion ik.mot] [--loads grf.xml] [--out DIR] ...
+
+Defaults: the bundled walking trial (data/walking-overground/opensim/) with its plates.
+Method and file formats: docs/prediction.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import (GRF_FILE, IK_FILE, INPUT_NAMES, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
+               quiet_opensim, read_sto, write_external_loads)
+from .distribution import GRAVITY, SolveSettings, distribute
+from .kinematics import CoordinateSplines, disable_muscles, evaluate
+from .trial import InputError, check_bodies, check_motion_covers, load_model, read_external_loads, read_motion
+
+SAGITTAL = ["hip_flexion", "knee_angle", "ankle_angle"]
+STANCE_THRESHOLD = 20.0  # N: stance and a defined COP, as the bundled data's README defines them
+FLOOR_BRACKET = (-0.04, 0.02)  # m, the auto floor's search range
+
+
+def default_fmu() -> Path:
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    return (target if target.is_absolute() else ROOT / target) / "fmu" / "FootContact.fmu"
+
+
+def arguments() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="footcontact-predict", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--model", type=Path, default=MODEL_FILE, help="OpenSim model (.osim)")
+    ap.add_argument("--motion", type=Path, default=IK_FILE, help="IK motion (.mot or .sto): coordinates over time")
+    ap.add_argument("--loads", default=str(OPENSIM_DIR / "grf_walk.xml"),
+                    help="measured ExternalLoads .xml to compare with ('none': no comparison)")
+    ap.add_argument("--loads-data", type=Path, default=None, help="its data file (default: the one the .xml names)")
+    ap.add_argument("--right", default="calcn_r,toes_r", help="the right foot's hindfoot and toes bodies")
+    ap.add_argument("--left", default="calcn_l,toes_l", help="the left foot's hindfoot and toes bodies")
+    ap.add_argument("--parameters", type=Path, default=None, help="FMU parameter file (JSON, parameters.file)")
+    ap.add_argument("--start", type=float, default=None, help="window start (s; default: the motion's)")
+    ap.add_argument("--stop", type=float, default=None, help="window end (s; default: the motion's)")
+    ap.add_argument("--floor-height", default="auto",
+                    help="floor height (m) or 'auto': per foot, the height at which the contact's vertical force follows the body's total")
+    ap.add_argument("--belt-velocity", type=float, default=0.0, help="treadmill belt velocity along X (m/s; negative for forward walking)")
+    ap.add_argument("--rate", type=float, default=500.0, help="prediction rate (Hz)")
+    ap.add_argument("--cutoff", type=float, default=6.0, help="low-pass cut-off of the coordinates (Hz; 0: none)")
+    ap.add_argument("--shear-prior", choices=["com", "contact"], default="com",
+                    help="prior of each foot's tangential force: pointing at the centre of mass, or the contact's friction")
+    ap.add_argument("--moment-weight", type=float, default=1.0, help="w_M: the body's moment against the contact's COP")
+    ap.add_argument("--fmu", type=Path, default=default_fmu())
+    ap.add_argument("--out", type=Path, default=ROOT / "target" / "predict")
+    ap.add_argument("--no-plot", action="store_true")
+    return ap
+
+
+def parse_feet(args) -> dict[str, tuple[str, str]]:
+    feet = {}
+    for side, text in (("r", args.right), ("l", args.left)):
+        parts = [p.strip() for p in text.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise InputError(f"--{'right' if side == 'r' else 'left'} {text!r}: give the hindfoot and toes bodies, e.g. calcn_r,toes_r")
+        feet[side] = (parts[0], parts[1])
+    return feet
+
+
+def check_file_inputs(args):
+    if not args.fmu.is_file():
+        raise InputError(f"{args.fmu}: FMU not found (build it: cargo run --release -p fmu_build)")
+    if args.parameters is not None:
+        if not args.parameters.is_file():
+            raise InputError(f"{args.parameters}: parameter file not found")
+        try:
+            json.loads(args.parameters.read_text())["parameters"]
+        except (ValueError, KeyError, TypeError) as e:
+            raise InputError(f"{args.parameters}: not a parameter file (JSON with a 'parameters' object): {e}") from None
+    if args.rate <= 0 or not np.isfinite(args.rate):
+        raise InputError(f"--rate {args.rate}: must be a positive number")
+
+
+# The contact model ------------------------------------------------------------------------------
+
+
+class Contact:
+    """Both feet's FMU instances over the samples, at a floor height per foot."""
+
+    def __init__(self, fmu: FMUFile, args, kin):
+        self.fmu, self.kin = fmu, kin
+        self.parameters = {"floor.belt_velocity.x": args.belt_velocity}
+        if args.parameters is not None:
+            self.parameters["parameters.file"] = str(args.parameters.resolve())
+
+    def run(self, side: str, floor_height: float, every: int = 1) -> np.ndarray:
+        times, inputs = self.kin.time[::every], self.kin.feet[side][::every]
+        h = float(times[1] - times[0])
+        try:
+            slave = FootContactFMU(self.fmu, side, {**self.parameters, "floor.height": floor_height}, start_time=float(times[0]))
+        except Exception as e:
+            raise InputError(f"FMU parameters {self.parameters}: the FMU refused them: {e}") from None
+        try:
+            return np.array([slave.step(float(t), h, u) for t, u in zip(times, inputs)])
+        finally:
+            slave.free()
+
+    def fit_floor(self, every: int) -> dict:
+        """Per foot, the floor height at which the feet's summed contact force follows the body's
+        vertical total (least squares over the window; no force plate): the sole-to-floor offset
+        of each foot's marker-based kinematics, alternating between the feet."""
+        from scipy.optimize import minimize_scalar
+
+        fy_total = self.kin.total_force[::every, 1]
+        heights = {s: 0.0 for s in SIDES}
+        fy = {s: output(self.run(s, 0.0, every), "grf.force.y") for s in SIDES}
+        runs = 2
+        for _ in range(2):
+            for s in SIDES:
+                other = sum(fy[o] for o in SIDES if o != s)
+
+                def cost(h):
+                    return float(np.mean((output(self.run(s, h, every), "grf.force.y") + other - fy_total) ** 2))
+
+                grid = np.arange(FLOOR_BRACKET[0], FLOOR_BRACKET[1] + 1e-12, 0.004)
+                values = [cost(h) for h in grid]
+                k = int(np.argmin(values))
+                best = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]), method="bounded",
+                                       options={"xatol": 1e-5})
+                heights[s] = float(best.x)
+                fy[s] = output(self.run(s, heights[s], every), "grf.force.y")
+                runs += len(grid) + best.nfev + 1
+        rms = float(np.sqrt(np.mean((sum(fy.values()) - fy_total) ** 2)))
+        return {"method": "auto: per foot, least squares of the feet's contact Fy against the body's total Fy (no plates)",
+                "height_m": heights, "rms_contact_vs_total_N": rms, "fmu_runs": runs}
+
+
+# Comparison -------------------------------------------------------------------------------------
+
+
+def rms(x) -> float:
+    x = np.asarray(x)
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def stances(time: np.ndarray, fy: np.ndarray) -> list[tuple[float, float]]:
+    """Intervals with fy > STANCE_THRESHOLD; those cut by the window's ends are kept, flagged."""
+    on = np.concatenate([[False], fy > STANCE_THRESHOLD, [False]])
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    return [(float(time[a]), float(time[b - 1])) for a, b in zip(edges[::2], edges[1::2]) if b - a > 10]
+
+
+def plate_covered(time, predicted_fy: dict, measured_fy: dict, min_duration=0.1) -> tuple[float, float]:
+    """The part of the window in which every loaded foot is on a plate: a foot the prediction
+    loads (> 20 N) for ≥ `min_duration` while its plate reads nothing is off the plates, and
+    the window is cut there (the bundled trial's left foot before ~0.4 s and after ~1.98 s)."""
+    a, b = float(time[0]), float(time[-1])
+    mid = 0.5 * (a + b)
+    dt = float(np.median(np.diff(time)))
+    for side in predicted_fy:
+        off = (predicted_fy[side] > 5 * STANCE_THRESHOLD) & (measured_fy[side] < STANCE_THRESHOLD)
+        e = np.flatnonzero(np.diff(np.concatenate([[0], off.astype(int), [0]])))
+        for start, stop in zip(e[::2], e[1::2]):
+            if (stop - start) * dt < min_duration:
+                continue
+            if time[start] < mid:
+                a = max(a, float(time[min(stop, len(time) - 1)]))
+            else:
+                b = min(b, float(time[start]))
+    return a, b
+
+
+def grf_figures(time, predicted, measured, window) -> dict:
+    """Per foot and stance (measured Fy > 20 N, inside `window`): vertical RMS in N and % of the
+    stance's measured peak, AP and ML RMS in N and % of their peak-to-peak, COP RMS (samples with
+    both Fy > 20 N), free moment RMS."""
+    out = {}
+    for side in predicted:
+        p, m = predicted[side], measured[side]
+        sel_w = (time >= window[0]) & (time <= window[1])
+        for k, (a, b) in enumerate(stances(time, m[:, 1]), start=1):
+            sel = sel_w & (time >= a) & (time <= b)
+            if sel.sum() < 10:
+                continue
+            cut = a < window[0] - 1e-9 or b > window[1] + 1e-9
+            e = {"window_s": [float(time[sel][0]), float(time[sel][-1])], "partly_off_window": bool(cut)}
+            for i, name, ref in ((1, "vertical", "peak"), (0, "ap", "p2p"), (2, "ml", "p2p")):
+                err = rms(p["force"][sel, i] - m[sel, i])
+                scale = m[sel, i].max() if ref == "peak" else np.ptp(m[sel, i])
+                e[f"{name}_rms_N"] = err
+                e[f"{name}_rms_pct_{ref}"] = 100 * err / scale
+            both = sel & (m[:, 1] > STANCE_THRESHOLD) & (p["force"][:, 1] > STANCE_THRESHOLD)
+            d = p["cop"][both][:, [0, 2]] - m[both][:, [3, 5]]
+            e["cop_rms_cm"] = 100 * rms(np.linalg.norm(d, axis=1))
+            e["cop_rms_ap_cm"], e["cop_rms_ml_cm"] = 100 * rms(d[:, 0]), 100 * rms(d[:, 1])
+            e["free_moment_rms_Nm"] = rms(p["free_moment"][sel] - m[sel, 7])
+            e["peak_vertical_N"] = {"predicted": float(p["force"][sel, 1].max()), "measured": float(m[sel, 1].max())}
+            out[f"{side} stance {k}"] = e
+    return out
+
+
+def id_figures(id_m: dict, id_p: dict, mass: float, window, root_forces, root_moments) -> dict:
+    t = id_m["time"]
+    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    out = {"window_s": list(window), "moment_rms_diff_Nm_per_kg": {}, "root_residuals_rms": {}}
+    for side in SIDES:
+        for j in SAGITTAL:
+            col = f"{j}_{side}_moment"
+            if col in id_m and col in id_p:
+                out["moment_rms_diff_Nm_per_kg"][f"{j}_{side}"] = rms(id_p[col][sel] - id_m[col][sel]) / mass
+    for col in root_forces + root_moments:
+        out["root_residuals_rms"][col] = {"measured_loads": rms(id_m[col][sel]), "predicted_loads": rms(id_p[col][sel])}
+    return out
+
+
+# Outputs ----------------------------------------------------------------------------------------
+
+
+def load_rows(loads: dict) -> np.ndarray:
+    """{force, cop, free_moment} -> the nine ExternalLoads columns: force, point, torque (0, τ, 0)."""
+    n = len(loads["force"])
+    torque = np.zeros((n, 3))
+    torque[:, 1] = loads["free_moment"]
+    return np.hstack([loads["force"], loads["cop"], torque])
+
+
+def run_id(model_file: Path, coordinates: Path, loads_xml: Path | None, t0: float, t1: float, out: Path) -> dict:
+    """OpenSim's InverseDynamicsTool, muscles excluded, the coordinates as given (filtered)."""
+    import opensim as osim
+
+    tool = osim.InverseDynamicsTool()
+    tool.setName(out.stem)
+    tool.setModelFileName(str(model_file))
+    tool.setCoordinatesFileName(str(coordinates))
+    tool.setLowpassCutoffFrequency(-1.0)
+    if loads_xml is not None:
+        tool.setExternalLoadsFileName(str(loads_xml))
+    excluded = osim.ArrayStr()
+    excluded.append("Muscles")
+    tool.setExcludedForces(excluded)
+    tool.setStartTime(t0)
+    tool.setEndTime(t1)
+    tool.setResultsDir(str(out.parent))
+    tool.setOutputGenForceFileName(out.name)
+    if not tool.run():
+        raise RuntimeError(f"OpenSim's InverseDynamicsTool failed with {loads_xml}")
+    return read_sto(out)
+
+
+def write_coordinates(path: Path, names, time, q, model):
+    """Filtered coordinates (rad, m) for OpenSim's tools."""
+    import opensim as osim
+
+    table = osim.TimeSeriesTable(osim.StdVectorDouble(list(map(float, time))), osim.Matrix.createFromMat(np.ascontiguousarray(q)),
+                                 osim.StdVectorString(list(names)))
+    table.addTableMetaDataString("inDegrees", "no")
+    osim.STOFileAdapter.write(table, str(path))
+
+
+def write_kinematics_csv(path: Path, time, inputs: np.ndarray, loads: np.ndarray | None):
+    """One foot's segment kinematics (the FMU's 26 inputs) and, when measured, its ground reaction,
+    in the CSV format of data/walking-overground/ (foot_kinematics_*.csv + grf columns)."""
+    names = ["time"] + [n.replace("hindfoot.", "calcn_").replace("toes.", "toes_") for n in INPUT_NAMES]
+    cols = [time[:, None], inputs]
+    if loads is not None:
+        names += ["Fx", "Fy", "Fz", "COPx", "COPy", "COPz", "Mfree"]
+        cols.append(np.hstack([loads[:, 0:6], loads[:, 7:8]]))
+    np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+
+
+def plots(out: Path, time, predicted, measured, id_m, id_p, mass, window) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
+    for c, side in enumerate(SIDES):
+        for r, (i, name) in enumerate(((1, "vertical"), (0, "anterior-posterior"), (2, "medio-lateral"))):
+            ax = axes[r, c]
+            if measured is not None:
+                ax.plot(time, measured[side][:, i], "k", lw=1, label="force plate")
+            ax.plot(time, predicted[side]["force"][:, i], "C3", lw=1, label="predicted")
+            ax.set_ylabel(f"{name} GRF {side} (N)")
+        ax = axes[3, c]
+        ax.plot(time, predicted[side]["free_moment"], "C3", lw=1)
+        if measured is not None:
+            ax.plot(time, measured[side][:, 7], "k", lw=1)
+        ax.set_ylabel(f"free moment {side} (N·m)")
+        ax.set_xlabel("time (s)")
+        for ax in axes[:, c]:
+            ax.axvspan(*window, color="0.93", zorder=-1)
+    axes[0, 0].legend(fontsize=8)
+    files.append(save(fig, out / "grf.png"))
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    for c, side in enumerate(SIDES):
+        on = predicted[side]["force"][:, 1] > STANCE_THRESHOLD
+        for r, (i, name) in enumerate(((0, "x (forward)"), (2, "z (right)"))):
+            ax = axes[r, c]
+            if measured is not None:
+                m_on = measured[side][:, 1] > STANCE_THRESHOLD
+                ax.plot(time[m_on], measured[side][m_on, 3 + i], "k.", ms=1.5, label="force plate")
+            ax.plot(time[on], predicted[side]["cop"][on, i], "C3.", ms=1.5, label="predicted")
+            ax.set_ylabel(f"COP {name} {side} (m)")
+        axes[1, c].set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=8, markerscale=5)
+    files.append(save(fig, out / "cop.png"))
+
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for c, side in enumerate(SIDES):
+        for r, j in enumerate(SAGITTAL):
+            ax = axes[r, c]
+            col = f"{j}_{side}_moment"
+            if id_m is not None and col in id_m:
+                ax.plot(id_m["time"], id_m[col] / mass, "k", lw=1, label="ID, measured loads")
+            if col in id_p:
+                ax.plot(id_p["time"], id_p[col] / mass, "C3", lw=1, label="ID, predicted loads")
+            ax.set_ylabel(f"{j}_{side} (N·m/kg)")
+            ax.axvspan(*window, color="0.93", zorder=-1)
+        axes[-1, c].set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=8)
+    files.append(save(fig, out / "moments.png"))
+    return files
+
+
+def save(fig, path: Path) -> str:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path.name
+
+
+# The command ------------------------------------------------------------------------------------
+
+
+def predict(args) -> dict:
+    """The whole prediction into `args.out` (written to a temporary directory next to it first, then
+    moved in: the outputs appear complete or not at all)."""
+    import opensim as osim
+
+    wall = time.perf_counter()
+    quiet_opensim()
+    feet = parse_feet(args)
+    check_file_inputs(args)
+    model = load_model(args.model)
+    check_bodies(model, args.model, feet)
+    motion = read_motion(args.motion, model)
+    window = (float(motion.time[0]) if args.start is None else args.start, float(motion.time[-1]) if args.stop is None else args.stop)
+    check_motion_covers(motion, model, feet, window)
+    measured_loads = None
+    if str(args.loads).lower() != "none":
+        measured_loads = read_external_loads(Path(args.loads), args.loads_data, feet)
+    if args.floor_height != "auto":
+        try:
+            floor_given = float(args.floor_height)
+        except ValueError:
+            raise InputError(f"--floor-height {args.floor_height!r}: give a height in m or 'auto'") from None
+
+    timings = {}
+    t = time.perf_counter()
+    disable_muscles(model)
+    mass = model.getTotalMass(model.initSystem())
+    splines = CoordinateSplines(model, motion, args.cutoff)
+    n = int(np.floor((window[1] - window[0]) * args.rate + 1e-9)) + 1
+    times = window[0] + np.arange(n) / args.rate
+    kin = evaluate(model, splines, times, feet)
+    timings["kinematics_and_total_wrench"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    fmu = FMUFile.open(args.fmu)
+    contact = Contact(fmu, args, kin)
+    every = max(1, int(round(args.rate / 100.0)))
+    if args.floor_height == "auto":
+        floor = contact.fit_floor(every)
+    else:
+        floor = {"method": "given", "height_m": {s: floor_given for s in SIDES}}
+    raw = {s: contact.run(s, floor["height_m"][s]) for s in SIDES}
+    timings["contact_fmu"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    settings = SolveSettings(body_weight=mass * GRAVITY, shear_prior=args.shear_prior, w_moment=args.moment_weight)
+    prediction = {s: {"force": outputs_block(raw[s], "grf.force"), "cop": outputs_block(raw[s], "grf.cop"),
+                      "free_moment": output(raw[s], "grf.free_moment")} for s in SIDES}
+    loads = distribute(kin.total_force, kin.total_moment, prediction, settings, com=kin.com)
+    timings["distribution"] = time.perf_counter() - t
+
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        t = time.perf_counter()
+        write_external_loads(tmp / "grf_predicted.mot", tmp / "grf_predicted.xml", times, {s: load_rows(loads[s]) for s in SIDES},
+                             bodies={s: feet[s][0] for s in SIDES}, relative_data_file=True)
+        coordinates = tmp / "coordinates_filtered.sto"
+        write_coordinates(coordinates, kin.coordinate_names, times, kin.q, model)
+        id_p = run_id(args.model.resolve(), coordinates, tmp / "grf_predicted.xml", window[0], window[1], tmp / "id_predicted.sto")
+        measured, id_m = None, None
+        if measured_loads is not None:
+            measured = {s: np.stack([np.interp(times, measured_loads.time, measured_loads.feet[s][:, j]) for j in range(9)], axis=1) for s in SIDES}
+            ext = osim.ExternalLoads(str(measured_loads.xml), True)
+            ext.setDataFileName(str(measured_loads.data.resolve()))
+            ext.printToXML(str(tmp / "grf_measured.xml"))
+            id_m = run_id(args.model.resolve(), coordinates, tmp / "grf_measured.xml", window[0], window[1], tmp / "id_measured.sto")
+        for s in SIDES:
+            write_kinematics_csv(tmp / f"foot_trial_{s}.csv", times, kin.feet[s], None if measured is None else measured[s])
+        timings["opensim_id_and_files"] = time.perf_counter() - t
+
+        summary = {
+            "command": "footcontact-predict " + " ".join(getattr(args, "argv", [])),
+            "model": str(args.model), "motion": str(args.motion), "loads": None if measured_loads is None else str(measured_loads.xml),
+            "feet": feet, "window_s": list(window), "rate_Hz": args.rate, "samples": n, "cutoff_Hz": args.cutoff,
+            "model_mass_kg": mass, "coordinates_not_in_motion": splines.missing,
+            "floor": floor, "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
+        }
+        root_forces = [c for c in id_p if c.startswith(kin_root(model)) and c.endswith("_force")]
+        root_moments = [c for c in id_p if c.startswith(kin_root(model)) and c.endswith("_moment")]
+        summary["total_force_kept_N_rms"] = rms(sum(loads[s]["force"] for s in SIDES) - kin.total_force)
+        if measured is not None:
+            covered = plate_covered(times, {s: loads[s]["force"][:, 1] for s in SIDES}, {s: measured[s][:, 1] for s in SIDES})
+            summary["plate_covered_window_s"] = list(covered)
+            summary["grf"] = grf_figures(times, loads, measured, covered)
+            summary["id"] = id_figures(id_m, id_p, mass, covered, root_forces, root_moments)
+            summary["total_vs_plates_rms_N"] = {
+                a: rms((kin.total_force[:, i] - sum(measured[s][:, i] for s in SIDES))[(times >= covered[0]) & (times <= covered[1])])
+                for i, a in enumerate("xyz")}
+        else:
+            summary["id"] = {"root_residuals_rms": {c: {"predicted_loads": rms(id_p[c])} for c in root_forces + root_moments}}
+        files = [] if args.no_plot else plots(tmp, times, loads, measured, id_m, id_p, mass,
+                                              summary.get("plate_covered_window_s", window))
+        summary["figures"] = files
+        timings["total"] = time.perf_counter() - wall
+        summary["wall_time_s"] = timings
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=1))
+        out.mkdir(parents=True, exist_ok=True)
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out / f.name)
+        summary["files"] = sorted(f.name for f in out.iterdir())
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return summary
+
+
+def kin_root(model) -> str:
+    from .kinematics import root_joint
+
+    joint, _ = root_joint(model)
+    return joint.get_coordinates(0).getName().split("_")[0]
+
+
+def report_lines(summary: dict) -> list[str]:
+    lines = []
+    for label, e in summary.get("grf", {}).items():
+        lines.append(
+            f"{label} ({e['window_s'][0]:.3f}-{e['window_s'][1]:.3f} s{', cut by the window' if e['partly_off_window'] else ''}): "
+            f"vertical RMS {e['vertical_rms_N']:.1f} N ({e['vertical_rms_pct_peak']:.1f} % of peak), "
+            f"AP {e['ap_rms_N']:.1f} N ({e['ap_rms_pct_p2p']:.1f} % p2p), ML {e['ml_rms_N']:.1f} N ({e['ml_rms_pct_p2p']:.1f} % p2p), "
+            f"COP {e['cop_rms_cm']:.2f} cm, free moment {e['free_moment_rms_Nm']:.2f} N·m")
+    ident = summary.get("id", {})
+    if "moment_rms_diff_Nm_per_kg" in ident:
+        d = ident["moment_rms_diff_Nm_per_kg"]
+        lines.append("sagittal moment RMS difference vs ID with measured loads (N·m/kg): "
+                     + ", ".join(f"{k} {v:.3f}" for k, v in d.items()))
+    res = ident.get("root_residuals_rms", {})
+    if res:
+        lines.append("root residual RMS, predicted loads (measured loads): "
+                     + ", ".join(f"{k} {v['predicted_loads']:.1f}" + (f" ({v['measured_loads']:.1f})" if "measured_loads" in v else "")
+                                 for k, v in res.items()))
+    if "total_vs_plates_rms_N" in summary:
+        lines.append("body's total force vs the plates' sum, RMS (N): " + ", ".join(f"{k} {v:.1f}" for k, v in summary["total_vs_plates_rms_N"].items()))
+    fl = summary["floor"]["height_m"]
+    lines.append(f"floor ({summary['floor']['method'].split(':')[0]}): right {1000 * fl['r']:.2f} mm, left {1000 * fl['l']:.2f} mm")
+    w = summary["wall_time_s"]
+    lines.append("wall time (s): " + ", ".join(f"{k} {v:.2f}" for k, v in w.items()))
+    for f in summary.get("figures", []):
+        lines.append(f"figure: {f}")
+    return lines
+
+
+def main(argv=None) -> int:
+    args = arguments().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        summary = predict(args)
+    except InputError as e:
+        print(f"footcontact-predict: error: {e}", file=sys.stderr)
+        return 2
+    for line in report_lines(summary):
+        print(line)
+    print(f"outputs: {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
