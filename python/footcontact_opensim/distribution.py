@@ -58,7 +58,7 @@ class SolveSettings:
     body_weight: float  # N
     mu: float = 0.8  # friction pyramid's coefficient (bounds |f_x|, |f_z| by mu f_y)
     length: float = 0.1  # m, moment scale L
-    eps: float = 1e-3  # ε, in body weights: the floor of a foot's prior weight
+    eps: float = 1e-5  # ε, in body weights: the floor of a foot's prior weight
     w_force: float = 1e4  # w_F
     w_moment: float = 1.0  # w_M
     shear_prior: str = "contact"  # "contact" or "com"

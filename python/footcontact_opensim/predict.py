@@ -16,6 +16,7 @@ Method and file formats: docs/prediction.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -126,21 +127,28 @@ class Contact:
         heights = {s: 0.0 for s in SIDES}
         fy = {s: output(self.run(s, 0.0, every), "grf.force.y") for s in SIDES}
         runs = 2
-        for _ in range(2):
+        # Two passes over the feet (each foot's height with the other's force held): the first
+        # on a 4 mm grid then bounded, the second bounded within ±3 mm (it moved the bundled
+        # trial's right foot by 0.9 mm).
+        for sweep in range(2):
             for s in SIDES:
                 other = sum(fy[o] for o in SIDES if o != s)
 
                 def cost(h):
                     return float(np.mean((output(self.run(s, h, every), "grf.force.y") + other - fy_total) ** 2))
 
-                grid = np.arange(FLOOR_BRACKET[0], FLOOR_BRACKET[1] + 1e-12, 0.004)
-                values = [cost(h) for h in grid]
-                k = int(np.argmin(values))
-                best = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]), method="bounded",
-                                       options={"xatol": 1e-5})
+                if sweep == 0:
+                    grid = np.arange(FLOOR_BRACKET[0], FLOOR_BRACKET[1] + 1e-12, 0.004)
+                    values = [cost(h) for h in grid]
+                    k = int(np.argmin(values))
+                    bracket = (grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)])
+                    runs += len(grid)
+                else:
+                    bracket = (heights[s] - 0.003, heights[s] + 0.003)
+                best = minimize_scalar(cost, bounds=bracket, method="bounded", options={"xatol": 1e-5})
                 heights[s] = float(best.x)
                 fy[s] = output(self.run(s, heights[s], every), "grf.force.y")
-                runs += len(grid) + best.nfev + 1
+                runs += best.nfev + 1
         rms = float(np.sqrt(np.mean((sum(fy.values()) - fy_total) ** 2)))
         return {"method": "auto: per foot, least squares of the feet's contact Fy against the body's total Fy (no plates)",
                 "height_m": heights, "rms_contact_vs_total_N": rms, "fmu_runs": runs}
@@ -235,13 +243,15 @@ def load_rows(loads: dict) -> np.ndarray:
     return np.hstack([loads["force"], loads["cop"], torque])
 
 
-def run_id(model_file: Path, coordinates: Path, loads_xml: Path | None, t0: float, t1: float, out: Path) -> dict:
-    """OpenSim's InverseDynamicsTool, muscles excluded, the coordinates as given (filtered)."""
+def run_id(model, coordinates: Path, loads_xml: Path | None, t0: float, t1: float, out: Path) -> dict:
+    """OpenSim's InverseDynamicsTool on a copy of the (loaded) model, muscles excluded, the
+    coordinates as given (already filtered). Its model summary on stdout is silenced."""
     import opensim as osim
 
     tool = osim.InverseDynamicsTool()
     tool.setName(out.stem)
-    tool.setModelFileName(str(model_file))
+    copy = osim.Model(model)  # kept referenced: the tool holds a pointer to it
+    tool.setModel(copy)
     tool.setCoordinatesFileName(str(coordinates))
     tool.setLowpassCutoffFrequency(-1.0)
     if loads_xml is not None:
@@ -253,9 +263,26 @@ def run_id(model_file: Path, coordinates: Path, loads_xml: Path | None, t0: floa
     tool.setEndTime(t1)
     tool.setResultsDir(str(out.parent))
     tool.setOutputGenForceFileName(out.name)
-    if not tool.run():
+    with silenced_stdout():
+        ok = tool.run()
+    del tool, copy
+    if not ok:
         raise RuntimeError(f"OpenSim's InverseDynamicsTool failed with {loads_xml}")
     return read_sto(out)
+
+
+@contextlib.contextmanager
+def silenced_stdout():
+    """File descriptor 1 to /dev/null (OpenSim's C++ writes there directly)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def write_coordinates(path: Path, names, time, q, model):
@@ -408,14 +435,14 @@ def predict(args) -> dict:
                              bodies={s: feet[s][0] for s in SIDES}, relative_data_file=True)
         coordinates = tmp / "coordinates_filtered.sto"
         write_coordinates(coordinates, kin.coordinate_names, times, kin.q, model)
-        id_p = run_id(args.model.resolve(), coordinates, tmp / "grf_predicted.xml", window[0], window[1], tmp / "id_predicted.sto")
+        id_p = run_id(model, coordinates, tmp / "grf_predicted.xml", window[0], window[1], tmp / "id_predicted.sto")
         measured, id_m = None, None
         if measured_loads is not None:
             measured = {s: np.stack([np.interp(times, measured_loads.time, measured_loads.feet[s][:, j]) for j in range(9)], axis=1) for s in SIDES}
             ext = osim.ExternalLoads(str(measured_loads.xml), True)
             ext.setDataFileName(str(measured_loads.data.resolve()))
             ext.printToXML(str(tmp / "grf_measured.xml"))
-            id_m = run_id(args.model.resolve(), coordinates, tmp / "grf_measured.xml", window[0], window[1], tmp / "id_measured.sto")
+            id_m = run_id(model, coordinates, tmp / "grf_measured.xml", window[0], window[1], tmp / "id_measured.sto")
         for s in SIDES:
             write_kinematics_csv(tmp / f"foot_trial_{s}.csv", times, kin.feet[s], None if measured is None else measured[s])
         timings["opensim_id_and_files"] = time.perf_counter() - t

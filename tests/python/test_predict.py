@@ -1,0 +1,243 @@
+"""footcontact-predict (python/footcontact_opensim/predict.py): the distribution of the total between
+the feet (single and double support, continuity), the total external wrench of a forward
+simulation with a known applied force, the written ExternalLoads loaded by OpenSim, and bad
+input: one clear message, exit status 2, nothing written."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import opensim as osim
+import pytest
+
+import footcontact_opensim as fo
+from footcontact_opensim import predict
+from footcontact_opensim.distribution import FootPrediction, SolveSettings, distribute, solve_sample
+from footcontact_opensim.kinematics import CoordinateSplines, disable_muscles, evaluate
+from footcontact_opensim.trial import Motion
+
+fo.quiet_opensim()
+BW = 836.5
+FEET = {"r": ("calcn_r", "toes_r"), "l": ("calcn_l", "toes_l")}
+
+
+def wrench_about_origin(loads):
+    force = sum(l_["force"] for l_ in loads)
+    moment = sum(np.cross(l_["cop"], l_["force"]) + np.array([0.0, l_["tau"], 0.0]) for l_ in loads)
+    return force, moment
+
+
+def test_single_support_puts_the_whole_total_on_the_stance_foot():
+    true = {"force": np.array([-120.0, 900.0, 35.0]), "cop": np.array([0.31, 0.0, 0.08]), "tau": 2.0}
+    force, moment = wrench_about_origin([true])
+    # The contact's COP and free moment right, its size (600 N) and shear wrong.
+    stance = FootPrediction(np.array([10.0, 600.0, -20.0]), true["cop"].copy(), true["tau"] * 600.0 / 900.0)
+    swing = FootPrediction(np.zeros(3), np.array([-0.2, 0.0, -0.1]), 0.0)
+    for prior in ("contact", "com"):
+        loads = solve_sample(force, moment, [stance, swing], SolveSettings(BW, shear_prior=prior), com=np.array([0.3, 0.95, 0.0]))
+        np.testing.assert_allclose(loads[0].force, true["force"], atol=0.05)
+        np.testing.assert_allclose(loads[1].force, 0.0, atol=0.05)
+        np.testing.assert_allclose(loads[0].cop, true["cop"], atol=1e-4)
+        assert loads[0].free_moment == pytest.approx(true["tau"], abs=0.05)
+
+
+def test_double_support_recovers_the_true_split_from_a_contact_that_splits_right():
+    """Predictions with the true split, COPs and free moments but 40 % too small (the sole off the
+    floor): the true loads come back."""
+    trail = {"force": np.array([90.0, 350.0, -15.0]), "cop": np.array([0.05, 0.0, -0.09]), "tau": -1.0}
+    lead = {"force": np.array([-110.0, 480.0, 25.0]), "cop": np.array([0.62, 0.0, 0.10]), "tau": 1.5}
+    force, moment = wrench_about_origin([trail, lead])
+    preds = [FootPrediction(0.6 * t["force"], t["cop"].copy(), 0.6 * t["tau"]) for t in (trail, lead)]
+    loads = solve_sample(force, moment, preds, SolveSettings(BW, shear_prior="contact"))
+    for got, t in zip(loads, (trail, lead)):
+        np.testing.assert_allclose(got.force, t["force"], atol=0.05)
+        np.testing.assert_allclose(got.cop, t["cop"], atol=2e-4)
+        assert got.free_moment == pytest.approx(t["tau"], abs=0.05)
+    # The centre-of-mass prior: forces that point at the centre of mass come back from the
+    # contact's vertical forces alone (its shear here is wrong on purpose).
+    com = np.array([0.35, 0.9, 0.01])
+    for t in (trail, lead):
+        d = com - t["cop"]
+        t["force"] = t["force"][1] * np.array([d[0] / d[1], 1.0, d[2] / d[1]])
+    force, moment = wrench_about_origin([trail, lead])
+    preds = [FootPrediction(np.array([0.0, 0.6 * t["force"][1], 0.0]), t["cop"].copy(), 0.6 * t["tau"]) for t in (trail, lead)]
+    loads = solve_sample(force, moment, preds, SolveSettings(BW, shear_prior="com"), com=com)
+    for got, t in zip(loads, (trail, lead)):
+        np.testing.assert_allclose(got.force, t["force"], atol=0.05)
+
+
+def test_the_split_is_continuous_and_keeps_friction_and_unilateral_contact():
+    """A weight transfer: the contact unloads one foot and loads the other over 0.1 s, the body's
+    total is constant. The shares follow without jumps; forces stay in the friction pyramid and
+    never pull."""
+    n = 201
+    s = np.linspace(0.0, 1.0, n)
+    ramp = np.clip((s - 0.25) / 0.5, 0, 1)
+    total_force = np.tile([15.0, 850.0, 5.0], (n, 1))
+    cop_a, cop_b = np.array([0.0, 0.0, -0.1]), np.array([0.6, 0.0, 0.1])
+    preds = {
+        "a": {"force": np.outer(1 - ramp, [80.0, 700.0, 0.0]), "cop": np.tile(cop_a, (n, 1)), "free_moment": np.zeros(n)},
+        "b": {"force": np.outer(ramp, [-80.0, 700.0, 0.0]), "cop": np.tile(cop_b, (n, 1)), "free_moment": np.zeros(n)},
+    }
+    # The moment the body needs if each foot carries its predicted share at its COP.
+    share = (1 - ramp)[:, None] * total_force[0] / 1.0
+    total_moment = np.cross(cop_a, share) + np.cross(cop_b, total_force - share)
+    settings = SolveSettings(BW, mu=0.8, shear_prior="contact")
+    loads = distribute(total_force, total_moment, preds, settings)
+    fa, fb = loads["a"]["force"], loads["b"]["force"]
+    np.testing.assert_allclose(fa + fb, total_force, atol=0.05)
+    np.testing.assert_allclose(fa[:, 1], (1 - ramp) * 850.0, atol=0.5)
+    assert np.abs(np.diff(fa[:, 1])).max() < 1.1 * 850.0 / (0.5 * (n - 1))  # no jump beyond the ramp's slope
+    for f in (fa, fb):
+        assert np.all(f[:, 1] >= -1e-9)
+        assert np.all(np.abs(f[:, [0, 2]]) <= 0.8 * f[:, [1]] + 1e-6)
+    # A total that pulls the body down is not met by a pulling foot.
+    down = solve_sample(np.array([0.0, -50.0, 0.0]), np.zeros(3), [FootPrediction(np.array([0, 10.0, 0]), cop_a, 0.0)], settings)
+    assert down[0].force[1] >= 0.0
+
+
+def test_total_wrench_of_a_forward_simulation_with_a_known_force():
+    """The subject's model (muscles off) released from a trial pose and pushed by a known force on
+    calcn_r (OpenSim PrescribedForce, integrated by OpenSim's Manager): the total external
+    wrench the tool computes from the simulated motion is that force and its moment."""
+    model = osim.Model(str(fo.MODEL_FILE))
+    disable_muscles(model)
+    push = osim.PrescribedForce("push", model.getBodySet().get("calcn_r"))
+    push.setPointIsInGlobalFrame(False)
+    push.setForceIsInGlobalFrame(True)
+    applied, point = np.array([60.0, 700.0, -25.0]), np.array([0.1, -0.02, 0.01])
+    push.setForceFunctions(*[osim.Constant(float(v)) for v in applied])
+    push.setPointFunctions(*[osim.Constant(float(v)) for v in point])
+    model.addForce(push)
+    state = model.initSystem()
+    motion_in = fo.read_sto(fo.IK_FILE)
+    coords = model.getCoordinateSet()
+    for i in range(coords.getSize()):
+        c = coords.get(i)
+        v = np.interp(0.5, motion_in["time"], motion_in[c.getName()])
+        c.setValue(state, float(v if c.getMotionType() == 2 else np.deg2rad(v)), False)
+    model.assemble(state)
+    manager = osim.Manager(model)
+    manager.setIntegratorAccuracy(1e-9)
+    state.setTime(0.0)
+    manager.initialize(state)
+    times = np.arange(0.0, 0.0801, 0.001)
+    values, calcn = [], []
+    for t in times:
+        s = manager.integrate(float(t)) if t > 0 else state
+        model.realizePosition(s)
+        values.append([coords.get(i).getValue(s) for i in range(coords.getSize())])
+        calcn.append(model.getBodySet().get("calcn_r").findStationLocationInGround(s, osim.Vec3(*point)).to_numpy())
+    values = np.array(values)
+    motion = Motion(fo.IK_FILE, times, {coords.get(i).getName(): values[:, i] for i in range(coords.getSize())})
+    check = osim.Model(str(fo.MODEL_FILE))
+    disable_muscles(check)
+    check.initSystem()
+    inner = times[10:-10]
+    kin = evaluate(check, CoordinateSplines(check, motion, 0.0), inner, FEET)
+    np.testing.assert_allclose(kin.total_force, np.tile(applied, (len(inner), 1)), atol=0.5)
+    where = np.array(calcn)[10:-10]
+    np.testing.assert_allclose(kin.total_moment, np.cross(where, applied), atol=0.5)
+
+
+@pytest.fixture(scope="module")
+def short_run(fmu_path, tmp_path_factory):
+    """The bundled trial, 0.45-1.0 s: right single support into double support."""
+    out = tmp_path_factory.mktemp("predict") / "out"
+    code = predict.main(["--fmu", fmu_path, "--start", "0.45", "--stop", "1.0", "--out", str(out), "--no-plot"])
+    assert code == 0
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_prediction_on_the_bundled_trial_keeps_the_total_and_beats_the_plates_residuals(short_run):
+    out, summary = short_run
+    for name in ("grf_predicted.mot", "grf_predicted.xml", "id_predicted.sto", "id_measured.sto", "coordinates_filtered.sto",
+                 "summary.json", "foot_trial_r.csv", "foot_trial_l.csv"):
+        assert (out / name).is_file(), name
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".out.")]  # no temporary directory left
+    assert summary["total_force_kept_N_rms"] < 1.0
+    res = summary["id"]["root_residuals_rms"]
+    for c in ("pelvis_tx_force", "pelvis_ty_force", "pelvis_tz_force"):
+        assert res[c]["predicted_loads"] < 0.1 * res[c]["measured_loads"], c
+    e = summary["grf"]["r stance 1"]
+    assert e["vertical_rms_pct_peak"] < 8.0 and e["cop_rms_cm"] < 3.0, e
+
+
+def test_written_external_loads_load_in_opensim_and_move_with_their_data(short_run, tmp_path):
+    """OpenSim reads the written pair (the xml names its data file relative to itself), applies it
+    to the feet's bodies, and its InverseDynamicsTool gives the tool's own result from a copy of
+    the pair moved elsewhere."""
+    out, _ = short_run
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    for name in ("grf_predicted.mot", "grf_predicted.xml", "coordinates_filtered.sto"):
+        (moved / name).write_bytes((out / name).read_bytes())
+    loads = osim.ExternalLoads(str(moved / "grf_predicted.xml"), True)
+    assert loads.getSize() == 2
+    assert {loads.get(i).getAppliedToBodyName() for i in range(2)} == {"calcn_r", "calcn_l"}
+    model = osim.Model(str(fo.MODEL_FILE))
+    again = predict.run_id(model, moved / "coordinates_filtered.sto", moved / "grf_predicted.xml", 0.45, 1.0, tmp_path / "id.sto")
+    reference = fo.read_sto(out / "id_predicted.sto")
+    for col in ("hip_flexion_r_moment", "ankle_angle_l_moment", "pelvis_ty_force"):
+        np.testing.assert_allclose(again[col], reference[col], atol=1e-6, err_msg=col)
+    mot = fo.read_sto(moved / "grf_predicted.mot")
+    assert 300 < mot["ground_force_r_vy"][:50].mean() < 1500  # right mid-stance carries the body
+
+
+# Bad input --------------------------------------------------------------------------------------
+
+
+def write_motion(path, drop=(), nan_at=None):
+    table = osim.TimeSeriesTable(str(fo.IK_FILE))
+    for c in drop:
+        table.removeColumn(c)
+    if nan_at is not None:
+        row = table.getRowAtIndex(nan_at)
+        row[3] = float("nan")
+        table.setRowAtIndex(nan_at, row)
+    osim.STOFileAdapter.write(table, str(path))
+    return path
+
+
+def bad_cases(tmp_path):
+    broken = tmp_path / "broken.osim"
+    broken.write_text("<OpenSimDocument><Model name='x'><BodySet><objects><Body name='b'><mass>oops")
+    xml = tmp_path / "loads.xml"
+    xml.write_text((fo.OPENSIM_DIR / "grf_walk.xml").read_text().replace("ground_force_l_v<", "ground_force_left_v<")
+                   .replace("<datafile>grf_walk.mot", f"<datafile>{fo.GRF_FILE}"))
+    return [
+        (["--model", str(broken)], "broken.osim: OpenSim cannot load this model"),
+        (["--model", str(tmp_path / "missing.osim")], "missing.osim: model file not found"),
+        (["--motion", str(write_motion(tmp_path / "no_ankle.mot", drop=["ankle_angle_r"]))], "no_ankle.mot: no column for ankle_angle_r"),
+        (["--motion", str(write_motion(tmp_path / "nan.mot", nan_at=40))], "nan.mot: column"),
+        (["--start", "1.0", "--stop", "3.0"], "ik_walk.mot: time window 1.0..3.0 s is outside the motion"),
+        (["--right", "calcn_r,toe_r"], "subject_walk_scaled.osim: no body 'toe_r' (foot r)"),
+        (["--loads", str(xml)], "grf_walk.mot: no column 'ground_force_left_vx'"),
+        (["--floor-height", "low"], "--floor-height 'low'"),
+    ]
+
+
+def test_bad_input_gives_one_message_naming_the_file_and_writes_nothing(fmu_path, tmp_path, capsys):
+    for extra, message in bad_cases(tmp_path):
+        out = tmp_path / "out"
+        code = predict.main(["--fmu", fmu_path, "--out", str(out), "--no-plot", *extra])
+        err = capsys.readouterr().err
+        assert code == 2, (extra, err)
+        assert message in err, (extra, err)
+        assert err.count("\n") == 1 and err.startswith("footcontact-predict: error: "), err
+        assert not out.exists(), extra
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_a_failure_while_writing_leaves_no_output(fmu_path, tmp_path, monkeypatch):
+    """Outputs appear complete or not at all: a failure after the temporary directory has
+    files in it (here OpenSim's ID, made to fail) leaves neither the output nor the temporary."""
+    def failing(*_args, **_kw):
+        raise RuntimeError("InverseDynamicsTool failed (test)")
+
+    monkeypatch.setattr(predict, "run_id", failing)
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError, match="test"):
+        predict.main(["--fmu", fmu_path, "--start", "0.5", "--stop", "0.6", "--out", str(out), "--no-plot"])
+    assert list(tmp_path.iterdir()) == []
