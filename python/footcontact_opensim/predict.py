@@ -31,6 +31,7 @@ from . import (GRF_FILE, IK_FILE, INPUT_NAMES, MODEL_FILE, OPENSIM_DIR, ROOT, SI
                quiet_opensim, read_sto, write_external_loads)
 from .distribution import GRAVITY, SolveSettings, distribute
 from .kinematics import CoordinateSplines, disable_muscles, evaluate
+from .spheres import fmu_parameters, place, write_parameter_file
 from .trial import InputError, check_bodies, check_motion_covers, load_model, read_external_loads, read_motion
 
 SAGITTAL = ["hip_flexion", "knee_angle", "ankle_angle"]
@@ -53,12 +54,15 @@ def arguments() -> argparse.ArgumentParser:
     ap.add_argument("--right", default="calcn_r,toes_r", help="the right foot's hindfoot and toes bodies")
     ap.add_argument("--left", default="calcn_l,toes_l", help="the left foot's hindfoot and toes bodies")
     ap.add_argument("--parameters", type=Path, default=None, help="FMU parameter file (JSON, parameters.file)")
+    ap.add_argument("--spheres", choices=["fmu", "auto"], default="fmu",
+                    help="contact spheres: the FMU's (its default, the Moco set, or the parameter file's), or 'auto': "
+                         "placed from the model's feet and the motion (written as spheres_<side>.json)")
     ap.add_argument("--start", type=float, default=None, help="window start (s; default: the motion's)")
     ap.add_argument("--stop", type=float, default=None, help="window end (s; default: the motion's)")
     ap.add_argument("--floor-height", default="auto",
                     help="floor height (m) or 'auto': per foot, the height at which the contact's vertical force follows the body's total")
     ap.add_argument("--belt-velocity", type=float, default=0.0, help="treadmill belt velocity along X (m/s; negative for forward walking)")
-    ap.add_argument("--rate", type=float, default=500.0, help="prediction rate (Hz)")
+    ap.add_argument("--rate", type=float, default=200.0, help="prediction rate (Hz; the kinematics carry nothing above the filter cut-off)")
     ap.add_argument("--cutoff", type=float, default=6.0, help="low-pass cut-off of the coordinates (Hz; 0: none)")
     ap.add_argument("--shear-prior", choices=["com", "contact"], default="com",
                     help="prior of each foot's tangential force: pointing at the centre of mass, or the contact's friction")
@@ -99,17 +103,20 @@ def check_file_inputs(args):
 class Contact:
     """Both feet's FMU instances over the samples, at a floor height per foot."""
 
-    def __init__(self, fmu: FMUFile, args, kin):
+    def __init__(self, fmu: FMUFile, args, kin, spheres: dict | None = None):
         self.fmu, self.kin = fmu, kin
         self.parameters = {"floor.belt_velocity.x": args.belt_velocity}
         if args.parameters is not None:
             self.parameters["parameters.file"] = str(args.parameters.resolve())
+        # Parameters set one by one win over the file's (the FMU's precedence).
+        self.side_parameters = {s: fmu_parameters(spheres[s]["spheres"]) if spheres else {} for s in SIDES}
 
     def run(self, side: str, floor_height: float, every: int = 1) -> np.ndarray:
         times, inputs = self.kin.time[::every], self.kin.feet[side][::every]
         h = float(times[1] - times[0])
         try:
-            slave = FootContactFMU(self.fmu, side, {**self.parameters, "floor.height": floor_height}, start_time=float(times[0]))
+            slave = FootContactFMU(self.fmu, side, {**self.parameters, **self.side_parameters[side], "floor.height": floor_height},
+                                   start_time=float(times[0]))
         except Exception as e:
             raise InputError(f"FMU parameters {self.parameters}: the FMU refused them: {e}") from None
         try:
@@ -233,6 +240,25 @@ def id_figures(id_m: dict, id_p: dict, mass: float, window, root_forces, root_mo
 
 
 # Outputs ----------------------------------------------------------------------------------------
+
+
+def write_consistent_plates(tmp: Path, times, measured: dict, total_force: np.ndarray, feet) -> Path:
+    """The diagnostic of what limits the moments: the plates' loads made dynamically consistent
+    (the body's total force minus the plates' sum shared by the plates' vertical forces, at the
+    plates' COPs). ID with these against ID with the plates is the moment difference that the
+    body's total alone causes, whatever the split and the COPs."""
+    fy = np.stack([np.maximum(measured[s][:, 1], 0.0) for s in SIDES], axis=1)
+    share = fy / np.where(fy.sum(axis=1, keepdims=True) > 1.0, fy.sum(axis=1, keepdims=True), np.inf)
+    gap = total_force - sum(measured[s][:, 0:3] for s in SIDES)
+    rows = {}
+    for k, s in enumerate(SIDES):
+        r = measured[s].copy()
+        r[:, 0:3] += share[:, k:k + 1] * gap
+        rows[s] = r
+    xml = tmp / "grf_plates_consistent.xml"
+    write_external_loads(tmp / "grf_plates_consistent.mot", xml, times, rows, name="plates_consistent",
+                         bodies={s: feet[s][0] for s in SIDES}, relative_data_file=True)
+    return xml
 
 
 def load_rows(loads: dict) -> np.ndarray:
@@ -410,7 +436,13 @@ def predict(args) -> dict:
 
     t = time.perf_counter()
     fmu = FMUFile.open(args.fmu)
-    contact = Contact(fmu, args, kin)
+    spheres = None
+    if args.spheres == "auto":
+        try:
+            spheres = {s: place(model, *feet[s], s, kin.feet[s], 0.0 if args.floor_height == "auto" else floor_given) for s in SIDES}
+        except ValueError as e:
+            raise InputError(f"{args.motion}: {e}") from None
+    contact = Contact(fmu, args, kin, spheres)
     every = max(1, int(round(args.rate / 100.0)))
     if args.floor_height == "auto":
         floor = contact.fit_floor(every)
@@ -443,6 +475,11 @@ def predict(args) -> dict:
             ext.setDataFileName(str(measured_loads.data.resolve()))
             ext.printToXML(str(tmp / "grf_measured.xml"))
             id_m = run_id(model, coordinates, tmp / "grf_measured.xml", window[0], window[1], tmp / "id_measured.sto")
+            id_c = run_id(model, coordinates, write_consistent_plates(tmp, times, measured, kin.total_force, feet), window[0], window[1],
+                          tmp / "id_plates_consistent.sto")
+        for s in SIDES if spheres else ():
+            write_parameter_file(tmp / f"spheres_{s}.json", spheres[s], {"model": str(args.model), "motion": str(args.motion),
+                                                                        "hindfoot": feet[s][0], "toes": feet[s][1], "side": s})
         for s in SIDES:
             write_kinematics_csv(tmp / f"foot_trial_{s}.csv", times, kin.feet[s], None if measured is None else measured[s])
         timings["opensim_id_and_files"] = time.perf_counter() - t
@@ -452,6 +489,7 @@ def predict(args) -> dict:
             "model": str(args.model), "motion": str(args.motion), "loads": None if measured_loads is None else str(measured_loads.xml),
             "feet": feet, "window_s": list(window), "rate_Hz": args.rate, "samples": n, "cutoff_Hz": args.cutoff,
             "model_mass_kg": mass, "coordinates_not_in_motion": splines.missing,
+            "spheres": "FMU (default or parameter file)" if spheres is None else {s: spheres[s] for s in SIDES},
             "floor": floor, "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
         }
         root_forces = [c for c in id_p if c.startswith(kin_root(model)) and c.endswith("_force")]
@@ -462,6 +500,7 @@ def predict(args) -> dict:
             summary["plate_covered_window_s"] = list(covered)
             summary["grf"] = grf_figures(times, loads, measured, covered)
             summary["id"] = id_figures(id_m, id_p, mass, covered, root_forces, root_moments)
+            summary["limit_plates_with_the_body_total"] = id_figures(id_m, id_c, mass, covered, root_forces, root_moments)
             summary["total_vs_plates_rms_N"] = {
                 a: rms((kin.total_force[:, i] - sum(measured[s][:, i] for s in SIDES))[(times >= covered[0]) & (times <= covered[1])])
                 for i, a in enumerate("xyz")}
@@ -507,6 +546,10 @@ def report_lines(summary: dict) -> list[str]:
         lines.append("root residual RMS, predicted loads (measured loads): "
                      + ", ".join(f"{k} {v['predicted_loads']:.1f}" + (f" ({v['measured_loads']:.1f})" if "measured_loads" in v else "")
                                  for k, v in res.items()))
+    lim = summary.get("limit_plates_with_the_body_total", {}).get("moment_rms_diff_Nm_per_kg")
+    if lim:
+        lines.append("limit: the plates with the body's total force (split and COPs of the plates), moment RMS difference (N·m/kg): "
+                     + ", ".join(f"{k} {v:.3f}" for k, v in lim.items()))
     if "total_vs_plates_rms_N" in summary:
         lines.append("body's total force vs the plates' sum, RMS (N): " + ", ".join(f"{k} {v:.1f}" for k, v in summary["total_vs_plates_rms_N"].items()))
     fl = summary["floor"]["height_m"]
