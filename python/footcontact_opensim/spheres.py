@@ -12,7 +12,7 @@ the calcn origin. For another foot:
   length every OpenSim foot model defines);
 - the radius is scaled by the same ratio;
 - the height (y in each segment frame) comes from the motion, not from the model: in flat-foot
-  phases (the 20 % of the samples with the hindfoot slowest, linear speed below 0.15 m/s) each
+  phases (the 20 % of the samples with the sole slowest, below 0.15 m/s: `flat_foot_samples`) each
   sphere centre is put one radius above the floor (median over those samples), so that the
   spheres touch the floor when the foot is flat, whatever the markers did to the foot's height.
 
@@ -56,14 +56,16 @@ def mtp_in_hindfoot(model, hindfoot: str, toes: str) -> np.ndarray:
     return bodies.get(toes).findStationLocationInAnotherFrame(state, osim.Vec3(0, 0, 0), bodies.get(hindfoot)).to_numpy()
 
 
-def flat_foot_samples(hindfoot_inputs: np.ndarray) -> np.ndarray:
-    """Indices of the flat-foot samples: the slowest 20 % of the hindfoot, below FLAT_SPEED."""
-    speed = np.linalg.norm(hindfoot_inputs[:, 7:10], axis=1)
+def flat_foot_samples(hindfoot_inputs: np.ndarray, length: float = 0.2) -> np.ndarray:
+    """Indices of the flat-foot samples: the 20 % with the slowest sole (the hindfoot origin's
+    speed plus its angular speed times `length`, so that heel and toe rockers, which turn the foot
+    about a slow point, are not taken), if that speed is below FLAT_SPEED."""
+    speed = np.linalg.norm(hindfoot_inputs[:, 7:10], axis=1) + length * np.linalg.norm(hindfoot_inputs[:, 10:13], axis=1)
     k = max(1, int(0.2 * len(speed)))
     slow = np.argsort(speed)[:k]
     slow = slow[speed[slow] < FLAT_SPEED]
     if len(slow) < 5:
-        raise ValueError(f"the motion has {len(slow)} flat-foot samples (hindfoot slower than {FLAT_SPEED} m/s): "
+        raise ValueError(f"the motion has {len(slow)} flat-foot samples (sole slower than {FLAT_SPEED} m/s): "
                          "spheres cannot be placed from it")
     return np.sort(slow)
 
@@ -74,7 +76,7 @@ def place(model, hindfoot: str, toes: str, side: str, foot_inputs: np.ndarray, f
     mtp = mtp_in_hindfoot(model, hindfoot, toes)
     scale = float(np.linalg.norm(mtp[[0, 2]]) / np.linalg.norm(REFERENCE_MTP[[0, 2]]))
     mirror = np.array([1.0, 1.0, -1.0 if side == "l" else 1.0])  # to the right foot's frames and back
-    flat = flat_foot_samples(foot_inputs[:, 0:13])
+    flat = flat_foot_samples(foot_inputs[:, 0:13], length=0.2 * scale)
     out = []
     for s in moco_spheres_right():
         on_toes = s["body"].startswith("toes")

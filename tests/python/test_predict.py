@@ -241,3 +241,108 @@ def test_a_failure_while_writing_leaves_no_output(fmu_path, tmp_path, monkeypatc
     with pytest.raises(RuntimeError, match="test"):
         predict.main(["--fmu", fmu_path, "--start", "0.5", "--stop", "0.6", "--out", str(out), "--no-plot"])
     assert list(tmp_path.iterdir()) == []
+
+
+# Sphere placement and the second (similar) trial ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def similar_trial(tmp_path_factory):
+    from footcontact_opensim import similar
+
+    out = tmp_path_factory.mktemp("similar")
+    similar.make(0.85, out)
+    return out
+
+
+def foot_kinematics(model_file, motion_file, t0, t1, rate=100.0):
+    from footcontact_opensim.trial import load_model, read_motion
+
+    model = load_model(model_file)
+    motion = read_motion(motion_file, model)
+    disable_muscles(model)
+    model.initSystem()
+    times = np.arange(t0, t1, 1.0 / rate)
+    return model, evaluate(model, CoordinateSplines(model, motion, 6.0), times, FEET)
+
+
+def sphere_penetrations(fmu_path, side, parameters, inputs):
+    """The FMU's sphere[i].penetration over the samples (m), through parameters.file."""
+    fmu = fo.FMUFile.open(fmu_path)
+    slave = fo.FootContactFMU(fmu, side, {"parameters.file": str(parameters), "floor.height": 0.0})
+    try:
+        vrs = [slave.vars[f"sphere[{i}].penetration"].valueReference for i in range(1, 7)]
+        out = []
+        for u in inputs:
+            slave.evaluate(u)
+            out.append(slave.fmu.getReal(vrs))
+        return np.array(out)
+    finally:
+        slave.free()
+
+
+def test_spheres_placed_on_the_bundled_feet_are_the_moco_set_touching_the_floor_when_flat(fmu_path, tmp_path):
+    from footcontact_opensim import spheres
+
+    model, kin = foot_kinematics(fo.MODEL_FILE, fo.IK_FILE, 0.2, 2.3)
+    for side in fo.SIDES:
+        placed = spheres.place(model, *FEET[side], side, kin.feet[side], floor_height=0.0)
+        assert placed["scale"] == pytest.approx(1.0, abs=1e-9)
+        for got, moco in zip(placed["spheres"], fo.moco_spheres_right()):
+            assert got["radius"] == pytest.approx(moco["radius"], abs=1e-12)
+            np.testing.assert_allclose(np.array(got["location"])[[0, 2]], np.array(moco["location"])[[0, 2]], atol=1e-12)
+        path = tmp_path / f"spheres_{side}.json"
+        spheres.write_parameter_file(path, placed, {"test": True})
+        # Through the FMU (its own geometry): in flat foot the spheres just touch the floor.
+        flat = spheres.flat_foot_samples(kin.feet[side][:, 0:13])
+        depth = sphere_penetrations(fmu_path, side, path, kin.feet[side][flat])
+        np.testing.assert_allclose(np.median(depth, axis=0), 0.0, atol=1e-6)
+        # and the flat phase is flat: every sphere within 1.5 cm of the floor (the marker-based sole
+        # moves by several mm in foot-flat, data README; the toes by up to 1 cm here)
+        assert np.abs(depth).max() < 0.015
+        # The same set for OpenSim's own contact spheres.
+        listed = spheres.spheres_from_parameter_file(path, FEET[side])
+        assert [s["body"] for s in listed] == [FEET[side][1 if m["body"].startswith("toes") else 0] for m in fo.moco_spheres_right()]
+        assert [s["location"] for s in listed] == [s["location"] for s in placed["spheres"]]
+
+
+def test_spheres_on_a_scaled_model_scale_with_its_foot(similar_trial):
+    from footcontact_opensim import spheres
+
+    model, kin = foot_kinematics(similar_trial / "model.osim", similar_trial / "ik.mot", 0.2, 2.1)
+    placed = spheres.place(model, *FEET["r"], "r", kin.feet["r"])
+    assert placed["scale"] == pytest.approx(0.85, abs=1e-9)
+    for got, moco in zip(placed["spheres"], fo.moco_spheres_right()):
+        assert got["radius"] == pytest.approx(0.85 * moco["radius"], abs=1e-12)
+        np.testing.assert_allclose(np.array(got["location"])[[0, 2]], 0.85 * np.array(moco["location"])[[0, 2]], atol=1e-12)
+
+
+def test_the_similar_trial_is_dynamically_similar(similar_trial, tmp_path):
+    """The scaled model on the scaled motion needs the scaled plates: the body's total force
+    equals the original's times s³ at the matching times (to the filter's different cut-off in
+    the scaled time base: a few newtons)."""
+    s = 0.85
+    _, orig = foot_kinematics(fo.MODEL_FILE, fo.IK_FILE, 0.5, 1.5)
+    _, scaled = foot_kinematics(similar_trial / "model.osim", similar_trial / "ik.mot", 0.5 * np.sqrt(s), 1.5 * np.sqrt(s),
+                                rate=100.0 / np.sqrt(s))
+    n = min(len(orig.time), len(scaled.time))
+    diff = scaled.total_force[:n] - s ** 3 * orig.total_force[:n]
+    assert np.sqrt(np.mean(diff ** 2)) < 0.02 * s ** 3 * 836.5
+    grf = fo.read_sto(similar_trial / "grf.mot")
+    ref = fo.read_sto(fo.GRF_FILE)
+    k = 1000
+    assert grf["time"][k] == pytest.approx(np.sqrt(s) * ref["time"][k])
+    assert grf["ground_force_r_vy"][k] == pytest.approx(s ** 3 * ref["ground_force_r_vy"][k])
+    assert grf["ground_force_r_px"][k] == pytest.approx(s * ref["ground_force_r_px"][k])
+
+
+def test_prediction_on_the_similar_trial_with_placed_spheres(fmu_path, similar_trial, tmp_path):
+    out = tmp_path / "out"
+    code = predict.main(["--fmu", fmu_path, "--model", str(similar_trial / "model.osim"), "--motion", str(similar_trial / "ik.mot"),
+                         "--loads", str(similar_trial / "grf.xml"), "--spheres", "auto", "--start", "0.4", "--stop", "0.95",
+                         "--out", str(out), "--no-plot"])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert (out / "spheres_r.json").is_file() and (out / "spheres_l.json").is_file()
+    e = summary["grf"]["r stance 1"]
+    assert e["vertical_rms_pct_peak"] < 8.0 and e["cop_rms_cm"] < 3.0, e
