@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import (GRF_FILE, IK_FILE, INPUT_NAMES, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
+from . import (GRF_FILE, IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
                quiet_opensim, read_sto, write_external_loads)
 from .distribution import GRAVITY, SolveSettings, distribute
 from .kinematics import CoordinateSplines, disable_muscles, evaluate
@@ -321,13 +321,20 @@ def write_coordinates(path: Path, names, time, q, model):
     osim.STOFileAdapter.write(table, str(path))
 
 
+# The trial CSV's columns: those of data/walking-overground/foot_kinematics_right.csv (the FMU's
+# 26 inputs in their order: calcn_px ... calcn_wz, toes_px ... toes_wz) and of its grf_right.csv.
+KIN_COLUMNS = [f"{seg}_{q}{c}" for seg in ("calcn", "toes") for q, comps in (("p", "xyz"), ("q", "wxyz"), ("v", "xyz"), ("w", "xyz"))
+               for c in comps]
+GRF_COLUMNS = ["Fx", "Fy", "Fz", "COPx", "COPy", "COPz", "Mfree"]
+
+
 def write_kinematics_csv(path: Path, time, inputs: np.ndarray, loads: np.ndarray | None):
-    """One foot's segment kinematics (the FMU's 26 inputs) and, when measured, its ground reaction,
-    in the CSV format of data/walking-overground/ (foot_kinematics_*.csv + grf columns)."""
-    names = ["time"] + [n.replace("hindfoot.", "calcn_").replace("toes.", "toes_") for n in INPUT_NAMES]
+    """One foot's segment kinematics (the FMU's 26 inputs) and, when measured, its ground reaction:
+    the trial file of footcontact-identify (KIN_COLUMNS, GRF_COLUMNS)."""
+    names = ["time"] + KIN_COLUMNS
     cols = [time[:, None], inputs]
     if loads is not None:
-        names += ["Fx", "Fy", "Fz", "COPx", "COPy", "COPz", "Mfree"]
+        names += GRF_COLUMNS
         cols.append(np.hstack([loads[:, 0:6], loads[:, 7:8]]))
     np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.9g")
 

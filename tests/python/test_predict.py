@@ -346,3 +346,63 @@ def test_prediction_on_the_similar_trial_with_placed_spheres(fmu_path, similar_t
     assert (out / "spheres_r.json").is_file() and (out / "spheres_l.json").is_file()
     e = summary["grf"]["r stance 1"]
     assert e["vertical_rms_pct_peak"] < 8.0 and e["cop_rms_cm"] < 3.0, e
+
+
+# Identification on trial files ------------------------------------------------------------------
+
+
+def vendored_trial_csv(path, mirror=False, every=10):
+    """The bundled right-foot kinematics and plate as one trial file of the prediction tool's
+    format (200 Hz); `mirror`: the same foot mirrored across the sagittal plane, a left foot."""
+    from footcontact_opensim.identify import GRF_COLUMNS, KIN_COLUMNS
+
+    kin = np.genfromtxt(fo.DATA_DIR / "foot_kinematics_right.csv", delimiter=",", names=True)[::every]
+    grf = np.genfromtxt(fo.DATA_DIR / "grf_right.csv", delimiter=",", names=True)[::every]
+    cols = {c: kin[c].copy() for c in kin.dtype.names}
+    plate = {c: np.nan_to_num(grf[c].copy()) for c in GRF_COLUMNS}
+    if mirror:
+        for seg in ("calcn", "toes"):
+            for c in ("pz", "qx", "qy", "vz", "wx", "wy"):
+                cols[f"{seg}_{c}"] *= -1
+        for c in ("Fz", "COPz", "Mfree"):
+            plate[c] *= -1
+    names = ["time"] + KIN_COLUMNS + GRF_COLUMNS
+    data = np.stack([cols["time"]] + [cols[c] for c in KIN_COLUMNS] + [plate[c] for c in GRF_COLUMNS], axis=1)
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    return path
+
+
+def test_identification_on_trial_files_both_feet_one_mirrored_set(fmu_path, tmp_path, capsys):
+    from footcontact_opensim import identify
+
+    right = vendored_trial_csv(tmp_path / "walk_r.csv")
+    left = vendored_trial_csv(tmp_path / "walk_l.csv", mirror=True)
+    out = tmp_path / "id"
+    code = identify.main([str(right), str(left), "--calibrate", "1", "--evaluations", "300", "--fmu", fmu_path, "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    summary = json.loads((out / "identify_summary.json").read_text())
+    st = summary["stances"]
+    assert [(s["role"], s["side"]) for s in st] == [("calibration", "r"), ("held out", "r"), ("held out", "l"), ("held out", "l")]
+    assert summary["objective"] < 0.6 * summary["start_objective"]
+    # One parameter set, mirrored for the left foot: the mirrored stances give the right's errors.
+    for a, b in ((st[0], st[2]), (st[1], st[3])):
+        for label in ("default", "identified"):
+            for k in ("vertical_rms_N", "ap_rms_N", "ml_rms_N", "cop_rms_cm"):
+                assert b[label][k] == pytest.approx(a[label][k], rel=1e-6, abs=1e-6), (label, k)
+    # The held-out stance: the identified set beats the FMU's defaults by a wide margin.
+    assert st[1]["identified"]["vertical_rms_N"] < 0.5 * st[1]["default"]["vertical_rms_N"]
+    # The written file is a parameter file the FMU takes.
+    pfile = json.loads((out / "identified_parameters.json").read_text())
+    slave = fo.FootContactFMU(fo.FMUFile.open(fmu_path), "l", {"parameters.file": str(out / "identified_parameters.json")})
+    slave.free()
+    assert set(pfile["parameters"]) >= {"floor.height", "normal.opensim.stiffness"}
+
+
+def test_identification_refuses_a_trial_file_without_its_columns(fmu_path, tmp_path, capsys):
+    from footcontact_opensim import identify
+
+    bad = tmp_path / "walk_r.csv"
+    bad.write_text("time,calcn_px\n0,0\n")
+    assert identify.main([str(bad), "--fmu", fmu_path, "--out", str(tmp_path / "id")]) == 2
+    err = capsys.readouterr().err
+    assert "walk_r.csv: no column calcn_py" in err and not (tmp_path / "id").exists()
