@@ -102,19 +102,31 @@ def root_joint(model):
 
 
 def disable_muscles(model):
-    """Muscles excluded, as the InverseDynamicsTool's 'Muscles' group does: their force is
-    internal to the body and would only add their (state-dependent) passive forces."""
+    """Muscles out, as the InverseDynamicsTool's excluded 'Muscles' group: their forces are
+    internal to the body. They are removed from the force set (their paths would be computed
+    at every realisation: 2x the cost of a sample with the bundled model's 80); where the model
+    does not initialise without them (a component refers to one), they stay, not applying
+    force."""
     import opensim as osim
 
     forces = model.getForceSet()
-    for i in range(forces.getSize()):
-        if osim.Muscle.safeDownCast(forces.get(i)) is not None:
+    muscles = [i for i in range(forces.getSize()) if osim.Muscle.safeDownCast(forces.get(i)) is not None]
+    kept = osim.Model(model)
+    for i in reversed(muscles):
+        forces.remove(i)
+    try:
+        model.initSystem()
+        return model
+    except Exception:
+        forces = kept.getForceSet()
+        for i in muscles:
             forces.get(i).set_appliesForce(False)
+        kept.initSystem()
+        return kept
 
 
 def evaluate(model, splines: CoordinateSplines, times: np.ndarray, feet: dict[str, tuple[str, str]]) -> TrialKinematics:
-    """One pass over the samples (module docstring). `model` must have been initialised after
-    `disable_muscles`."""
+    """One pass over the samples (module docstring). `model`: as `disable_muscles` returns it."""
     import opensim as osim
 
     state = model.initSystem()

@@ -242,7 +242,7 @@ def id_figures(id_m: dict, id_p: dict, mass: float, window, root_forces, root_mo
 # Outputs ----------------------------------------------------------------------------------------
 
 
-def write_consistent_plates(tmp: Path, times, measured: dict, total_force: np.ndarray, feet) -> Path:
+def consistent_plates(measured: dict, total_force: np.ndarray) -> dict:
     """The diagnostic of what limits the moments: the plates' loads made dynamically consistent
     (the body's total force minus the plates' sum shared by the plates' vertical forces, at the
     plates' COPs). ID with these against ID with the plates is the moment difference that the
@@ -255,6 +255,10 @@ def write_consistent_plates(tmp: Path, times, measured: dict, total_force: np.nd
         r = measured[s].copy()
         r[:, 0:3] += share[:, k:k + 1] * gap
         rows[s] = r
+    return rows
+
+
+def write_consistent_plates(tmp: Path, times, rows: dict, feet) -> Path:
     xml = tmp / "grf_plates_consistent.xml"
     write_external_loads(tmp / "grf_plates_consistent.mot", xml, times, rows, name="plates_consistent",
                          bodies={s: feet[s][0] for s in SIDES}, relative_data_file=True)
@@ -399,8 +403,8 @@ def plots(out: Path, time, predicted, measured, id_m, id_p, mass, window) -> lis
 def save(fig, path: Path) -> str:
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.98, wspace=0.25, hspace=0.12)  # tight_layout costs 1 s a figure
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path.name
 
@@ -433,7 +437,7 @@ def predict(args) -> dict:
 
     timings = {}
     t = time.perf_counter()
-    disable_muscles(model)
+    model = disable_muscles(model)
     mass = model.getTotalMass(model.initSystem())
     splines = CoordinateSplines(model, motion, args.cutoff)
     n = int(np.floor((window[1] - window[0]) * args.rate + 1e-9)) + 1
@@ -482,7 +486,8 @@ def predict(args) -> dict:
             ext.setDataFileName(str(measured_loads.data.resolve()))
             ext.printToXML(str(tmp / "grf_measured.xml"))
             id_m = run_id(model, coordinates, tmp / "grf_measured.xml", window[0], window[1], tmp / "id_measured.sto")
-            id_c = run_id(model, coordinates, write_consistent_plates(tmp, times, measured, kin.total_force, feet), window[0], window[1],
+            plates_c = consistent_plates(measured, kin.total_force)
+            id_c = run_id(model, coordinates, write_consistent_plates(tmp, times, plates_c, feet), window[0], window[1],
                           tmp / "id_plates_consistent.sto")
         for s in SIDES if spheres else ():
             write_parameter_file(tmp / f"spheres_{s}.json", spheres[s], {"model": str(args.model), "motion": str(args.motion),
@@ -508,6 +513,9 @@ def predict(args) -> dict:
             summary["grf"] = grf_figures(times, loads, measured, covered)
             summary["id"] = id_figures(id_m, id_p, mass, covered, root_forces, root_moments)
             summary["limit_plates_with_the_body_total"] = id_figures(id_m, id_c, mass, covered, root_forces, root_moments)
+            summary["limit_plates_with_the_body_total"]["grf"] = grf_figures(
+                times, {s: {"force": plates_c[s][:, 0:3], "cop": plates_c[s][:, 3:6], "free_moment": plates_c[s][:, 7]} for s in SIDES},
+                measured, covered)
             summary["total_vs_plates_rms_N"] = {
                 a: rms((kin.total_force[:, i] - sum(measured[s][:, i] for s in SIDES))[(times >= covered[0]) & (times <= covered[1])])
                 for i, a in enumerate("xyz")}
@@ -553,10 +561,12 @@ def report_lines(summary: dict) -> list[str]:
         lines.append("root residual RMS, predicted loads (measured loads): "
                      + ", ".join(f"{k} {v['predicted_loads']:.1f}" + (f" ({v['measured_loads']:.1f})" if "measured_loads" in v else "")
                                  for k, v in res.items()))
-    lim = summary.get("limit_plates_with_the_body_total", {}).get("moment_rms_diff_Nm_per_kg")
+    lim = summary.get("limit_plates_with_the_body_total", {})
     if lim:
-        lines.append("limit: the plates with the body's total force (split and COPs of the plates), moment RMS difference (N·m/kg): "
-                     + ", ".join(f"{k} {v:.3f}" for k, v in lim.items()))
+        lines.append("limit, the plates' split and COPs with the body's total force: moment RMS difference (N·m/kg) "
+                     + ", ".join(f"{k} {v:.3f}" for k, v in lim["moment_rms_diff_Nm_per_kg"].items()) + "; force RMS "
+                     + ", ".join(f"{k} vertical {e['vertical_rms_pct_peak']:.1f} %, AP {e['ap_rms_pct_p2p']:.1f} %, ML {e['ml_rms_pct_p2p']:.1f} %"
+                                 for k, e in lim["grf"].items()))
     if "total_vs_plates_rms_N" in summary:
         lines.append("body's total force vs the plates' sum, RMS (N): " + ", ".join(f"{k} {v:.1f}" for k, v in summary["total_vs_plates_rms_N"].items()))
     fl = summary["floor"]["height_m"]

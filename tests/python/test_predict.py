@@ -101,8 +101,7 @@ def test_total_wrench_of_a_forward_simulation_with_a_known_force():
     """The subject's model (muscles off) released from a trial pose and pushed by a known force on
     calcn_r (OpenSim PrescribedForce, integrated by OpenSim's Manager): the total external
     wrench the tool computes from the simulated motion is that force and its moment."""
-    model = osim.Model(str(fo.MODEL_FILE))
-    disable_muscles(model)
+    model = disable_muscles(osim.Model(str(fo.MODEL_FILE)))
     push = osim.PrescribedForce("push", model.getBodySet().get("calcn_r"))
     push.setPointIsInGlobalFrame(False)
     push.setForceIsInGlobalFrame(True)
@@ -131,9 +130,7 @@ def test_total_wrench_of_a_forward_simulation_with_a_known_force():
         calcn.append(model.getBodySet().get("calcn_r").findStationLocationInGround(s, osim.Vec3(*point)).to_numpy())
     values = np.array(values)
     motion = Motion(fo.IK_FILE, times, {coords.get(i).getName(): values[:, i] for i in range(coords.getSize())})
-    check = osim.Model(str(fo.MODEL_FILE))
-    disable_muscles(check)
-    check.initSystem()
+    check = disable_muscles(osim.Model(str(fo.MODEL_FILE)))
     inner = times[10:-10]
     kin = evaluate(check, CoordinateSplines(check, motion, 0.0), inner, FEET)
     np.testing.assert_allclose(kin.total_force, np.tile(applied, (len(inner), 1)), atol=0.5)
@@ -260,8 +257,7 @@ def foot_kinematics(model_file, motion_file, t0, t1, rate=100.0):
 
     model = load_model(model_file)
     motion = read_motion(motion_file, model)
-    disable_muscles(model)
-    model.initSystem()
+    model = disable_muscles(model)
     times = np.arange(t0, t1, 1.0 / rate)
     return model, evaluate(model, CoordinateSplines(model, motion, 6.0), times, FEET)
 
@@ -406,3 +402,18 @@ def test_identification_refuses_a_trial_file_without_its_columns(fmu_path, tmp_p
     assert identify.main([str(bad), "--fmu", fmu_path, "--out", str(tmp_path / "id")]) == 2
     err = capsys.readouterr().err
     assert "walk_r.csv: no column calcn_py" in err and not (tmp_path / "id").exists()
+
+
+def test_the_installed_command_exits_2_with_one_line_for_a_bad_window(fmu_path, tmp_path):
+    """The console script of the README (`.venv/bin/footcontact-predict`) as a user runs it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    command = Path(sys.executable).parent / "footcontact-predict"
+    assert command.is_file(), "install the package: pip install -e python/ (tests/run_all.sh does)"
+    run = subprocess.run([str(command), "--fmu", fmu_path, "--start", "-1", "--out", str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.strip().startswith("footcontact-predict: error: ") and "is outside the motion" in run.stderr
+    assert run.stdout == "" and not (tmp_path / "out").exists()
