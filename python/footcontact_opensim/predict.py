@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import (GRF_FILE, IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
+from . import (IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
                quiet_opensim, read_sto, write_external_loads)
 from .distribution import GRAVITY, SolveSettings, distribute
-from .kinematics import CoordinateSplines, disable_muscles, evaluate
+from .kinematics import CoordinateSplines, disable_muscles, evaluate, root_joint
 from .spheres import fmu_parameters, place, write_parameter_file
 from .trial import InputError, check_bodies, check_motion_covers, load_model, read_external_loads, read_motion
 
@@ -315,7 +315,7 @@ def silenced_stdout():
         os.close(saved)
 
 
-def write_coordinates(path: Path, names, time, q, model):
+def write_coordinates(path: Path, names, time, q):
     """Filtered coordinates (rad, m) for OpenSim's tools."""
     import opensim as osim
 
@@ -477,7 +477,7 @@ def predict(args) -> dict:
         write_external_loads(tmp / "grf_predicted.mot", tmp / "grf_predicted.xml", times, {s: load_rows(loads[s]) for s in SIDES},
                              bodies={s: feet[s][0] for s in SIDES}, relative_data_file=True)
         coordinates = tmp / "coordinates_filtered.sto"
-        write_coordinates(coordinates, kin.coordinate_names, times, kin.q, model)
+        write_coordinates(coordinates, kin.coordinate_names, times, kin.q)
         id_p = run_id(model, coordinates, tmp / "grf_predicted.xml", window[0], window[1], tmp / "id_predicted.sto")
         measured, id_m = None, None
         if measured_loads is not None:
@@ -504,8 +504,7 @@ def predict(args) -> dict:
             "spheres": "FMU (default or parameter file)" if spheres is None else {s: spheres[s] for s in SIDES},
             "floor": floor, "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
         }
-        root_forces = [c for c in id_p if c.startswith(kin_root(model)) and c.endswith("_force")]
-        root_moments = [c for c in id_p if c.startswith(kin_root(model)) and c.endswith("_moment")]
+        root_forces, root_moments = root_columns(model)
         summary["total_force_kept_N_rms"] = rms(sum(loads[s]["force"] for s in SIDES) - kin.total_force)
         if measured is not None:
             covered = plate_covered(times, {s: loads[s]["force"][:, 1] for s in SIDES}, {s: measured[s][:, 1] for s in SIDES})
@@ -536,11 +535,13 @@ def predict(args) -> dict:
     return summary
 
 
-def kin_root(model) -> str:
-    from .kinematics import root_joint
-
+def root_columns(model) -> tuple[list[str], list[str]]:
+    """The ID output's columns of the root joint's coordinates: translational ones (`<c>_force`),
+    rotational ones (`<c>_moment`)."""
     joint, _ = root_joint(model)
-    return joint.get_coordinates(0).getName().split("_")[0]
+    coords = [joint.get_coordinates(k) for k in range(6)]
+    return ([f"{c.getName()}_force" for c in coords if c.getMotionType() == 2],
+            [f"{c.getName()}_moment" for c in coords if c.getMotionType() != 2])
 
 
 def report_lines(summary: dict) -> list[str]:
