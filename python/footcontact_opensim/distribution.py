@@ -26,8 +26,10 @@ foot's prior by its predicted load makes the correction of the total proportiona
 foot's predicted share: a foot the contact sees unloaded (f̂_y = 0) keeps (almost) nothing, a
 foot that carries everything takes the whole total (single support), and in double support the
 total is split as the contact splits it. The weights change only with f̂, which is continuous in
-time, so the split is continuous too (no switching, no events). w_F is large: the total force is
-kept (to well below a newton where the constraints below allow it). w_M weighs the body's moment
+time, so the split is continuous too (no switching, no events). w_F is large (10⁸): the total
+force is kept (to well below a newton where the constraints below allow it), also where the
+contact sees neither foot loaded (w_F ε ≫ 1: the total wins over the priors' pull to zero; it is
+then split evenly, the contact having missed the stance). w_M weighs the body's moment
 against the contact's COP: in single support with w_M = 1 a COP the contact puts d away from
 the one the moment needs lands halfway (both terms cost (d/L)²); w_M → ∞ takes the moment's.
 
@@ -59,7 +61,7 @@ class SolveSettings:
     mu: float = 0.8  # friction pyramid's coefficient (bounds |f_x|, |f_z| by mu f_y)
     length: float = 0.1  # m, moment scale L
     eps: float = 1e-5  # ε, in body weights: the floor of a foot's prior weight
-    w_force: float = 1e4  # w_F
+    w_force: float = 1e8  # w_F
     w_moment: float = 1.0  # w_M
     shear_prior: str = "contact"  # "contact" or "com"
 

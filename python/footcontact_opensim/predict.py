@@ -37,6 +37,7 @@ from .trial import InputError, check_bodies, check_motion_covers, load_model, re
 SAGITTAL = ["hip_flexion", "knee_angle", "ankle_angle"]
 STANCE_THRESHOLD = 20.0  # N: stance and a defined COP, as the bundled data's README defines them
 FLOOR_BRACKET = (-0.04, 0.02)  # m, the auto floor's search range
+FOOT_OFFSET = 0.005  # m, how far each foot's floor may move from the common one (marker offsets: mm)
 
 
 def default_fmu() -> Path:
@@ -125,40 +126,41 @@ class Contact:
             slave.free()
 
     def fit_floor(self, every: int) -> dict:
-        """Per foot, the floor height at which the feet's summed contact force follows the body's
-        vertical total (least squares over the window; no force plate): the sole-to-floor offset
-        of each foot's marker-based kinematics, alternating between the feet."""
+        """The floor height at which the feet's summed contact force follows the body's vertical
+        total (least squares over the window; no force plate): first one height for both feet
+        (the floor is one plane; a 4 mm grid, then a bounded scalar search), then per foot within
+        ±FOOT_OFFSET of it (each foot's marker-based sole has its own offset; two passes, each
+        foot with the other's force held). The bound keeps a foot in swing from being lowered onto
+        the floor to explain the other's shortfall."""
         from scipy.optimize import minimize_scalar
 
         fy_total = self.kin.total_force[::every, 1]
-        heights = {s: 0.0 for s in SIDES}
-        fy = {s: output(self.run(s, 0.0, every), "grf.force.y") for s in SIDES}
-        runs = 2
-        # Two passes over the feet (each foot's height with the other's force held): the first
-        # on a 4 mm grid then bounded, the second bounded within ±3 mm (it moved the bundled
-        # trial's right foot by 0.9 mm).
-        for sweep in range(2):
+        runs = [0]
+
+        def fy(side, h):
+            runs[0] += 1
+            return output(self.run(side, h, every), "grf.force.y")
+
+        def cost_common(h):
+            return float(np.mean((sum(fy(s, h) for s in SIDES) - fy_total) ** 2))
+
+        grid = np.arange(FLOOR_BRACKET[0], FLOOR_BRACKET[1] + 1e-12, 0.004)
+        k = int(np.argmin([cost_common(h) for h in grid]))
+        common = float(minimize_scalar(cost_common, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]), method="bounded",
+                                       options={"xatol": 1e-5}).x)
+        heights = {s: common for s in SIDES}
+        force = {s: fy(s, common) for s in SIDES}
+        for _ in range(2):
             for s in SIDES:
-                other = sum(fy[o] for o in SIDES if o != s)
-
-                def cost(h):
-                    return float(np.mean((output(self.run(s, h, every), "grf.force.y") + other - fy_total) ** 2))
-
-                if sweep == 0:
-                    grid = np.arange(FLOOR_BRACKET[0], FLOOR_BRACKET[1] + 1e-12, 0.004)
-                    values = [cost(h) for h in grid]
-                    k = int(np.argmin(values))
-                    bracket = (grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)])
-                    runs += len(grid)
-                else:
-                    bracket = (heights[s] - 0.003, heights[s] + 0.003)
-                best = minimize_scalar(cost, bounds=bracket, method="bounded", options={"xatol": 1e-5})
+                other = sum(force[o] for o in SIDES if o != s)
+                best = minimize_scalar(lambda h: float(np.mean((fy(s, h) + other - fy_total) ** 2)),
+                                       bounds=(common - FOOT_OFFSET, common + FOOT_OFFSET), method="bounded", options={"xatol": 1e-5})
                 heights[s] = float(best.x)
-                fy[s] = output(self.run(s, heights[s], every), "grf.force.y")
-                runs += best.nfev + 1
-        rms = float(np.sqrt(np.mean((sum(fy.values()) - fy_total) ** 2)))
-        return {"method": "auto: per foot, least squares of the feet's contact Fy against the body's total Fy (no plates)",
-                "height_m": heights, "rms_contact_vs_total_N": rms, "fmu_runs": runs}
+                force[s] = fy(s, heights[s])
+        rms_ = float(np.sqrt(np.mean((sum(force.values()) - fy_total) ** 2)))
+        return {"method": "auto: least squares of the feet's contact Fy against the body's total Fy (no plates), "
+                          f"one height for both feet, then per foot within ±{1000 * FOOT_OFFSET:.0f} mm",
+                "common_height_m": common, "height_m": heights, "rms_contact_vs_total_N": rms_, "fmu_runs": runs[0]}
 
 
 # Comparison -------------------------------------------------------------------------------------

@@ -97,10 +97,12 @@ def test_the_split_is_continuous_and_keeps_friction_and_unilateral_contact():
     assert down[0].force[1] >= 0.0
 
 
-def test_total_wrench_of_a_forward_simulation_with_a_known_force():
-    """The subject's model (muscles off) released from a trial pose and pushed by a known force on
-    calcn_r (OpenSim PrescribedForce, integrated by OpenSim's Manager): the total external
-    wrench the tool computes from the simulated motion is that force and its moment."""
+@pytest.fixture(scope="module")
+def pushed_simulation():
+    """The subject's model (muscles off) in the trial's pose at 0.5 s (right mid-stance, left
+    swing), its joints locked (one rigid body, so that the foot stays on the floor), released and
+    pushed by a known force on calcn_r (OpenSim PrescribedForce, integrated by OpenSim's Manager for
+    80 ms): its coordinates at 1 kHz, the force and where it acts."""
     model = disable_muscles(osim.Model(str(fo.MODEL_FILE)))
     push = osim.PrescribedForce("push", model.getBodySet().get("calcn_r"))
     push.setPointIsInGlobalFrame(False)
@@ -117,25 +119,59 @@ def test_total_wrench_of_a_forward_simulation_with_a_known_force():
         v = np.interp(0.5, motion_in["time"], motion_in[c.getName()])
         c.setValue(state, float(v if c.getMotionType() == 2 else np.deg2rad(v)), False)
     model.assemble(state)
+    for i in range(coords.getSize()):
+        if not coords.get(i).getName().startswith("pelvis"):
+            coords.get(i).setLocked(state, True)
     manager = osim.Manager(model)
     manager.setIntegratorAccuracy(1e-9)
     state.setTime(0.0)
     manager.initialize(state)
     times = np.arange(0.0, 0.0801, 0.001)
-    values, calcn = [], []
+    values, where = [], []
     for t in times:
         s = manager.integrate(float(t)) if t > 0 else state
         model.realizePosition(s)
         values.append([coords.get(i).getValue(s) for i in range(coords.getSize())])
-        calcn.append(model.getBodySet().get("calcn_r").findStationLocationInGround(s, osim.Vec3(*point)).to_numpy())
-    values = np.array(values)
-    motion = Motion(fo.IK_FILE, times, {coords.get(i).getName(): values[:, i] for i in range(coords.getSize())})
+        where.append(model.getBodySet().get("calcn_r").findStationLocationInGround(s, osim.Vec3(*point)).to_numpy())
+    return {"time": times, "values": np.array(values), "where": np.array(where), "applied": applied,
+            "names": [coords.get(i).getName() for i in range(coords.getSize())],
+            "paths": [coords.get(i).getAbsolutePathString() for i in range(coords.getSize())]}
+
+
+def test_total_wrench_of_a_forward_simulation_with_a_known_force(pushed_simulation):
+    """The total external wrench the tool computes from the simulated motion is the applied
+    force and its moment."""
+    sim = pushed_simulation
+    motion = Motion(fo.IK_FILE, sim["time"], dict(zip(sim["names"], sim["values"].T)))
     check = disable_muscles(osim.Model(str(fo.MODEL_FILE)))
-    inner = times[10:-10]
+    inner = sim["time"][10:-10]
     kin = evaluate(check, CoordinateSplines(check, motion, 0.0), inner, FEET)
-    np.testing.assert_allclose(kin.total_force, np.tile(applied, (len(inner), 1)), atol=0.5)
-    where = np.array(calcn)[10:-10]
-    np.testing.assert_allclose(kin.total_moment, np.cross(where, applied), atol=0.5)
+    np.testing.assert_allclose(kin.total_force, np.tile(sim["applied"], (len(inner), 1)), atol=0.5)
+    np.testing.assert_allclose(kin.total_moment, np.cross(sim["where"][10:-10], sim["applied"]), atol=0.5)
+
+
+def test_prediction_gets_the_known_force_of_a_forward_simulation_back(fmu_path, pushed_simulation, tmp_path):
+    """End to end on the simulated trial (a .sto with state-path labels in radians, as Moco writes
+    them): the right foot, the only one on the floor, gets the applied force; the left, in swing,
+    nothing; ID with the predicted loads needs no residual force."""
+    sim = pushed_simulation
+    sto = tmp_path / "pushed.sto"
+    table = osim.TimeSeriesTable(osim.StdVectorDouble(sim["time"].tolist()), osim.Matrix.createFromMat(np.ascontiguousarray(sim["values"])),
+                                 osim.StdVectorString([p + "/value" for p in sim["paths"]]))
+    table.addTableMetaDataString("inDegrees", "no")
+    osim.STOFileAdapter.write(table, str(sto))
+    out = tmp_path / "out"
+    code = predict.main(["--fmu", fmu_path, "--motion", str(sto), "--loads", "none", "--cutoff", "0", "--rate", "1000",
+                         "--start", "0.01", "--stop", "0.07", "--out", str(out), "--no-plot"])
+    assert code == 0
+    mot = fo.read_sto(out / "grf_predicted.mot")
+    right = np.stack([mot[f"ground_force_r_v{a}"] for a in "xyz"], axis=1)
+    left = np.stack([mot[f"ground_force_l_v{a}"] for a in "xyz"], axis=1)
+    np.testing.assert_allclose(right, np.tile(sim["applied"], (len(right), 1)), atol=1.0)
+    np.testing.assert_allclose(left, 0.0, atol=1.0)
+    residuals = json.loads((out / "summary.json").read_text())["id"]["root_residuals_rms"]
+    for c in ("pelvis_tx_force", "pelvis_ty_force", "pelvis_tz_force"):
+        assert residuals[c]["predicted_loads"] < 1.0, (c, residuals[c])
 
 
 @pytest.fixture(scope="module")
