@@ -7,7 +7,7 @@ state by `setQ`/`setU` (the model's coordinates map one-to-one onto Simbody's q 
 realised to Velocity, and read in bulk: the Frame API for the feet, `InverseDynamicsSolver` for
 the generalised forces, the root body's frame Jacobian for the wrench. No `assemble` and no
 per-coordinate `setValue` (which invalidate the state each call): IK motions satisfy the model's
-constraints already. About 0.4 ms per sample.
+constraints already. About 0.5 ms per sample with the bundled model (initSystem included).
 
 Total external wrench: inverse dynamics with no external load gives the generalised forces τ
 the motion needs; those of the root joint (the 6-dof joint of the root body to ground) are what
