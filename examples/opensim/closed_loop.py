@@ -12,12 +12,20 @@ light segments such as the toes do not get gains that a 1 ms zero-order hold can
 
 At every communication step H (a multiple of 1 ms) the master reads calcn/toes kinematics of
 both feet, steps the FMU instances and applies their segment wrenches (hindfoot.force/moment,
-toes.force/moment about each segment origin, ground axes) to calcn and toes, held over the step.
+toes.force/moment about each segment origin, ground axes) to calcn and toes, held over the step,
+with one of four couplings (`--coupling`):
+  mobility: the plain master (set, doStep, get; one OpenSim integration per step) with the FMU's
+    mobility coupling: it also sets each foot's interface mobility J M^-1 J^T from OpenSim and
+    holds the FMU's step-mean wrenches;
+  linear: linearly implicit, one integration and one linear solve per step with the FMU's
+    wrench derivatives and the mobility;
+  implicit: Newton iterations on the held wrench (2-4 integrations per step), the reference;
+  explicit: the plain master without the mobility (zero-order hold of the wrench at t).
 The same simulation with OpenSim's SmoothSphereHalfSpaceForce contacts (the same six spheres
 per foot and parameters, integrated continuously) runs for comparison.
 
     .venv/bin/python examples/opensim/closed_loop.py [--out DIR] [--start T0 --stop T1]
-        [--steps 1,2,5] [--no-opensim-contact]
+        [--steps 1,2,5,10] [--coupling mobility,linear,implicit,explicit] [--no-opensim-contact]
 
 Writes DIR (default target/opensim/closed_loop/): closed_loop_<H>ms.csv (time, GRF of both
 feet, pelvis residual actuation), opensim_contact.csv, summary.json, closed_loop.png.
@@ -32,6 +40,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fmpy.fmi1 import FMICallException
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import footcontact_opensim as fo  # noqa: E402
@@ -149,6 +158,31 @@ def mass_matrix(model, state, index) -> np.ndarray:
     return m.to_numpy()[np.ix_(index, index)]
 
 
+def linearly_implicit_wrench(slaves, inputs, outs, h, mobility, velocities, previous) -> np.ndarray:
+    """The wrench to hold over [t, t + h] by one linear solve (spatial order, both feet):
+    implicit Euler linearised at t, F = F0 + D dV + h K V1 with V1 = V0 + dV, and the host's
+    velocity change dV = h (a_obs + A (F - F_prev)) from its mobility A and its acceleration
+    a_obs over the previous step ((V0 - V_prev) / h): (I - h G A) F = F0 + h K V0 + h G (a_obs - A F_prev),
+    G = D + h K. `previous` = (V_prev, F_prev) of the last step, or None (then a_obs = 0 and
+    F_prev = F0: the host taken as in balance)."""
+    damping, g = contact_jacobians(slaves, inputs, outs, h)
+    stiffness = (g - damping) / h
+    f0 = np.concatenate([fo.spatial_wrench(outs[side]) for side in fo.SIDES])
+    if previous is None:
+        observed, f_prev = np.zeros(24), f0
+    else:
+        observed, f_prev = (velocities - previous[0]) / h, previous[1]
+    lhs = np.eye(24) - h * g @ mobility
+    rhs = f0 + h * stiffness @ velocities + h * g @ (observed - mobility @ f_prev)
+    return np.linalg.solve(lhs, rhs)
+
+
+def foot_mobility(mobility: np.ndarray, i: int) -> np.ndarray:
+    """Foot i's own 12 x 12 block of the two feet's 24 x 24 mobility (the FMU instance of a foot
+    predicts the motion its own wrench causes)."""
+    return mobility[12 * i:12 * i + 12, 12 * i:12 * i + 12]
+
+
 def contact_jacobians(slaves, inputs, outputs, h) -> tuple[np.ndarray, np.ndarray]:
     """D and D + h K for both feet (24x24 block diagonals, spatial order): the FMU's wrench
     derivatives by velocity and by pose at the step's start, zero for a foot without contact."""
@@ -221,6 +255,11 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
 
     contact = 'fmu': at each communication point t the master reads both feet's kinematics,
     evaluates the FMU instances and holds their segment wrenches over [t, t + H]:
+      coupling = 'mobility': the plain master with the FMU's mobility coupling: set the inputs
+        and each foot's interface mobility (its 12 x 12 block of J M^-1 J^T), doStep, hold the
+        step-mean wrenches (one integration per step);
+      coupling = 'linear': linearly implicit (`linearly_implicit_wrench`: one linear solve with
+        the FMU's wrench derivatives and the mobility, one integration per step);
       coupling = 'explicit': the FMU's wrenches of time t (zero-order hold, the plain scheme);
       coupling = 'implicit': implicit Euler coupling. The wrench W held over [t, t + H] is the
         FMU's wrench at the step's end state. After a predictor step with W(t), up to
@@ -268,19 +307,36 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
         return s, out
 
     rows, status = [], "stable"
+    previous = None  # the linear coupling's (velocities, held wrench) of the last step
     newton = {"iterations": 0, "jacobian_refreshes": 0, "unconverged_steps": 0}
     grf = {side: np.zeros(3) for side in fo.SIDES}
     wall = time.perf_counter()
     try:
         for k in range(n_comm):
             t = t0 + k * per_comm * CONTROL_STEP
+            h = per_comm * CONTROL_STEP
             if contact == "fmu":
                 seen = probe.observe(state)
                 inputs = {side: feet[side].inputs(seen) for side in fo.SIDES}
+            if contact == "fmu" and coupling == "mobility":
+                mobility = fo.segment_mobility(model, seen)
+                held = {side: slaves[side].coupled_step(t, h, inputs[side], foot_mobility(mobility, i)) for i, side in enumerate(fo.SIDES)}
+                grf = {side: held[side][0:3] + held[side][6:9] for side in fo.SIDES}
+                for side in fo.SIDES:
+                    wrenches.apply(state, side, held[side])
+            elif contact == "fmu":
                 outs = {side: slaves[side].evaluate(inputs[side]) for side in fo.SIDES}
                 grf = {side: fo.outputs_block(outs[side], "grf.force") for side in fo.SIDES}
+                if coupling == "linear":
+                    velocities = np.concatenate([fo.segment_spatial_velocities(model, seen, side) for side in fo.SIDES])
+                    spatial = linearly_implicit_wrench(slaves, inputs, outs, h, fo.segment_mobility(model, seen), velocities, previous)
+                    previous = (velocities, spatial)
+                    held = {side: fo.wrench_from_spatial(spatial[12 * i:12 * i + 12]) for i, side in enumerate(fo.SIDES)}
+                    grf = {side: held[side][0:3] + held[side][6:9] for side in fo.SIDES}
+                else:
+                    held = outs
                 for side in fo.SIDES:
-                    wrenches.apply(state, side, outs[side])
+                    wrenches.apply(state, side, held[side])
             if max(grf["r"][1], grf["l"][1]) > MAX_GRF_BW * body_weight or not all(np.all(np.isfinite(g)) for g in grf.values()):
                 raise FloatingPointError(f"GRF {max(grf['r'][1], grf['l'][1]):.0f} N at t = {t:.4f} s")
             start = osim.State(state)
@@ -289,7 +345,6 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
                 # Newton iterations on W = W_FMU(x(t + H; W)), the wrench held over the step
                 # equal to the FMU's wrench at the step's end (implicit Euler coupling), with
                 # the FMU evaluated at the end state at the current communication point.
-                h = per_comm * CONTROL_STEP
                 damping, g = contact_jacobians(slaves, inputs, outs, h)
                 seen = probe.observe(start)
                 v0 = np.concatenate([fo.segment_spatial_velocities(model, seen, side) for side in fo.SIDES])
@@ -322,11 +377,14 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
                     state, out = run_steps(corrected, t, grf)
                 else:
                     newton["unconverged_steps"] += 1
-            for side, slave in slaves.items():
-                slave.do_step(t, per_comm * CONTROL_STEP)
+            if coupling != "mobility":  # (the mobility coupling stepped the FMU above)
+                for side, slave in slaves.items():
+                    slave.do_step(t, h)
             rows += out
     except FloatingPointError as e:
         status = f"blew up: {e}"
+    except FMICallException as e:  # a step the FMU refused (its message is in the log)
+        status = f"failed at t = {t:.4f} s: {e}"
     finally:
         for s in slaves.values():
             s.free()
@@ -414,9 +472,9 @@ def plot(path: Path, runs: list[dict], measured: dict):
 
 def main(argv=None) -> dict:
     ap = workflow_arguments(__doc__, "closed_loop", 0.45, 1.95)
-    ap.add_argument("--steps", default="1,2,5", help="communication steps in ms (multiples of 1 ms)")
+    ap.add_argument("--steps", default="1,2,5,10", help="communication steps in ms (multiples of 1 ms)")
     ap.add_argument("--floor-height", type=float, default=DEFAULT_FLOOR)
-    ap.add_argument("--coupling", default="implicit,explicit", help="FMU coupling schemes to run: implicit, explicit")
+    ap.add_argument("--coupling", default="mobility,linear,implicit,explicit", help="FMU coupling schemes to run: mobility, linear, implicit, explicit")
     ap.add_argument("--iterations", type=int, default=8, help="at most this many Newton iterations per step (implicit coupling)")
     ap.add_argument("--gain-hz", type=float, default=8.0)
     ap.add_argument("--no-opensim-contact", action="store_true")

@@ -49,6 +49,13 @@ SEGMENT_BODIES = {"hindfoot": "calcn", "toes": "toes"}
 SEGMENT_QUANTITIES = [("position", "xyz"), ("orientation", "wxyz"), ("velocity", "xyz"), ("angular_velocity", "xyz")]
 INPUT_NAMES = [f"{seg}.{q}.{c}" for seg in SEGMENT_BODIES for q, comps in SEGMENT_QUANTITIES for c in comps]
 WRENCH_NAMES = [f"{seg}.{q}.{a}" for seg in SEGMENT_BODIES for q in ("force", "moment") for a in "xyz"]
+# The step means of the segment wrenches (impulse / h over the last step), WRENCH_NAMES order.
+MEAN_WRENCH_NAMES = [f"{seg}.mean_{q}.{a}" for seg in SEGMENT_BODIES for q in ("force", "moment") for a in "xyz"]
+# The FMU's interface mobility parameters, upper triangle row by row; rows and columns are the
+# segments' [linear, angular] accelerations, hindfoot then toes.
+MOBILITY_NAMES = [f"coupling.mobility[{i + 1},{j + 1}]" for i in range(12) for j in range(i, 12)]
+# The FMU's interface order [linear, angular] per segment from SimTK's spatial [angular, linear].
+SPATIAL_TO_INTERFACE = [3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8]
 GRF_NAMES = (
     [f"grf.force.{a}" for a in "xyz"] + [f"grf.moment.{a}" for a in "xyz"] + [f"grf.cop.{a}" for a in "xyz"]
     + ["grf.free_moment"]
@@ -290,6 +297,22 @@ class FootContactFMU:
         out = self.evaluate(inputs)
         self.do_step(t, h)
         return out
+
+    def coupled_step(self, t: float, h: float, inputs: np.ndarray, mobility: np.ndarray) -> np.ndarray:
+        """The plain master with the FMU's mobility coupling: sets the inputs of time t and the
+        host's interface mobility (12 x 12, SimTK spatial order as `segment_mobility` gives
+        it), steps to t + h and returns the step-mean segment wrenches (`WRENCH_NAMES` order)
+        to hold over [t, t + h]."""
+        w = np.asarray(mobility)[np.ix_(SPATIAL_TO_INTERFACE, SPATIAL_TO_INTERFACE)]
+        w = 0.5 * (w + w.T)  # exactly symmetric: the FMU takes the upper triangle
+        if not hasattr(self, "_mobility_vrs"):
+            self._mobility_vrs = [self.vars[n].valueReference for n in MOBILITY_NAMES]
+            self._mean_vrs = [self.vars[n].valueReference for n in MEAN_WRENCH_NAMES]
+        self._in_view[:] = inputs
+        self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, len(self._in_vr), self._in)
+        self.fmu.setReal(self._mobility_vrs, list(w[np.triu_indices(12)]))
+        self.do_step(t, h)
+        return np.array(self.fmu.getReal(self._mean_vrs))
 
     def wrench_jacobian(self, inputs: np.ndarray, eps_velocity=1e-5, eps_pose=1e-6) -> tuple[np.ndarray, np.ndarray]:
         """Partial derivatives of the segment wrenches by finite differences through the FMU

@@ -24,8 +24,10 @@
 //! a_other + W F̄ = a_obs + W (F̄ − F_prev) when its other loads a_other change slowly: the
 //! FMU's prediction is the host's motion. F̄ is the trapezoidal mean of the contact along that
 //! motion, a fixed point F̄ = Φ(F̄) solved by Newton's method with the contact's stiffness K
-//! and damping D at the step's start: ∂Φ/∂F̄ ≈ (h²/6 K + h/2 D) W. This is implicit in the
-//! contact (stable at any step for the damping and stiffness), explicit in the host.
+//! and damping D at the step's start, ∂Φ/∂F̄ ≈ (h²/6 K + h/2 D) W, corrected by Broyden's
+//! update; where that stalls (contacts coming or going within the step), the slopes along the
+//! motion, then the residual's own derivative. This is implicit in the contact's damping,
+//! explicit in the host.
 //!
 //! Before the first step, and where the inputs do not continue the previous step's motion
 //! (see [`CouplingHistory::continued_by`]), F_prev is the wrench at the inputs and a_obs = 0
@@ -42,7 +44,9 @@
 //! friction), not an undamped spring at ω h > 1. Moving the held poses along their velocity
 //! inputs as well makes the stiffness implicit too (an undamped spring then rings at its true
 //! amplitude), but was dropped for now: its fixed point is much harder to find at 10 ms (the
-//! stability test's standing foot and heel-to-toe roll fail to converge).
+//! stability test's standing foot and heel-to-toe roll fail to converge). So was holding the
+//! end-of-step wrench instead of the step mean (implicit Euler instead of the trapezoidal rule,
+//! which does not ring): the rigid-foot host then fails to converge at 10 ms as well.
 //!
 //! **Master contract.** The outputs read after `fmi2DoStep(t, h)` are held by the host over
 //! [t, t + h] (sequential coupling, FMU first): `*.mean_force` / `*.mean_moment` are F̄.
@@ -263,8 +267,15 @@ impl CoupledStep<'_> {
         let mut alpha = self.alpha(&mean);
         let mut residual = mean - contact.pass(&alpha)?;
         let mut newton = self.newton_matrix(contact, &alpha, false);
-        // Whether `newton` holds the slopes along the motion of `mean` (not a Broyden estimate).
-        let mut along = false;
+        // What `newton` is at `mean`: a Broyden estimate, the slopes along the motion, or the
+        // residual's own derivative (differences of whole passes: exact, 12 passes).
+        #[derive(PartialEq)]
+        enum Matrix {
+            Estimate,
+            Along,
+            Exact,
+        }
+        let mut matrix = Matrix::Estimate;
         for _ in 0..MAX_ITERATIONS {
             let error = size(&residual, &mean);
             if error <= FIXED_POINT_TOLERANCE {
@@ -295,12 +306,23 @@ impl CoupledStep<'_> {
                     let (step, change) = (trial - mean, trial_residual - residual);
                     (mean, alpha, residual) = (trial, trial_alpha, trial_residual);
                     newton += (change - newton * step) * step.transpose() / step.norm_squared();
-                    along = false;
+                    matrix = Matrix::Estimate;
                 }
-                // No descent along the estimate: the slopes along the motion afresh, once.
-                None if !along => {
+                // No descent along the estimate: the slopes along the motion afresh, then the
+                // residual's own derivative.
+                None if matrix == Matrix::Estimate => {
                     newton = self.newton_matrix(contact, &alpha, true);
-                    along = true;
+                    matrix = Matrix::Along;
+                }
+                None if matrix == Matrix::Along => {
+                    let delta = 1e-6 * mean.amax().max(1.0);
+                    for j in 0..MOBILITY_SIZE {
+                        let mut probe = mean;
+                        probe[j] += delta;
+                        let r = probe - contact.pass(&self.alpha(&probe))?;
+                        newton.set_column(j, &((r - residual) / delta));
+                    }
+                    matrix = Matrix::Exact;
                 }
                 None => break,
             }

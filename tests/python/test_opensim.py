@@ -279,3 +279,27 @@ def test_workflow2_closed_loop_short_window(fmu_path, tmp_path):
         assert fy.mean() > 300, name  # the right foot carries load in mid-stance
         shear = np.hypot(rows[:, 1], rows[:, 3])
         assert np.all(shear <= 0.8 * fy + 0.5 * 2.0 * fy + 1.0), name  # Coulomb + viscous (< 2 m/s slip)
+
+
+def test_workflow2_plain_master_with_the_mobility_coupling(fmu_path, tmp_path):
+    """100 ms of right stance closed loop with the plain master (set, doStep, get: one OpenSim
+    integration per step) and the FMU's mobility coupling at 2 and 5 ms: stable, on track, and
+    the right foot's vertical force (means over the steps) within 5 % of body weight (RMS) of the
+    implicit 1 ms reference; the linearly implicit master at 2 ms too."""
+    summary = closed_loop.main(
+        ["--fmu", fmu_path, "--start", "0.50", "--stop", "0.60", "--steps", "1,2,5", "--coupling", "implicit,mobility,linear",
+         "--out", str(tmp_path), "--no-plot", "--no-opensim-contact"]
+    )
+    body_weight = 85.27 * 9.80665
+    runs = {(r["coupling"], round(r["comm_step_s"] * 1e3)): r for r in summary["runs"]}
+    reference = np.genfromtxt(tmp_path / "closed_loop_implicit_1ms.csv", delimiter=",", skip_header=1)
+    for coupling, ms in [("mobility", 2), ("mobility", 5), ("linear", 2)]:
+        run = runs[(coupling, ms)]
+        assert run["status"] == "stable", run
+        assert run["pelvis_track_error_max_m"] < 0.01
+        rows = np.genfromtxt(tmp_path / f"closed_loop_{coupling}_{ms}ms.csv", delimiter=",", skip_header=1)
+        assert rows.shape == reference.shape and np.all(np.isfinite(rows))
+        # Both as means over the coarse steps (the held force is constant over each).
+        mean = lambda fy: fy.reshape(-1, ms).mean(axis=1)  # noqa: E731
+        rms = np.sqrt(np.mean((mean(rows[:, 2]) - mean(reference[:, 2])) ** 2))
+        assert rms < 0.05 * body_weight, f"{coupling} {ms} ms: {rms:.1f} N RMS from the implicit 1 ms run"
