@@ -161,6 +161,17 @@ pub enum Key {
     // --- issue 5: left foot, parameter file
     FootSide,
     ParametersFile,
+
+    // OpenSim's SmoothSphereHalfSpaceForce (contact.normal_law / friction_law = smooth)
+    SmoothStiffness,
+    SmoothDissipation,
+    SmoothConstantContactForce,
+    SmoothHertzSmoothing,
+    SmoothHuntCrossleySmoothing,
+    SmoothStaticFriction,
+    SmoothDynamicFriction,
+    SmoothViscousFriction,
+    SmoothTransitionVelocity,
 }
 
 // --- issue 3: forward dynamics
@@ -414,6 +425,7 @@ pub const NORMAL_LAW: Enumeration = Enumeration {
         (1, "hunt_crossley", "Hunt-Crossley: K d^m + chi d^m d_dot (foot-model paper)"),
         (2, "linear_spring", "Linear spring, nonlinear damping: k d + chi d^p d_dot (friction study, Eq. 1)"),
         (3, "opensim_hertz", "OpenSim/Simbody HuntCrossleyForce: (sqrt(2)/3) E sqrt(R) d^1.5 (1 + 1.5 c d_dot)"),
+        (4, "smooth", "OpenSim/Simbody SmoothSphereHalfSpaceForce: Hertz on sqrt(d^2 + eps) and Hunt-Crossley, each switched by a tanh (smooth everywhere, acts slightly before contact)"),
     ],
 };
 
@@ -425,6 +437,7 @@ pub const FRICTION_LAW: Enumeration = Enumeration {
         (2, "stribeck", "Coulomb + Stribeck break-away + viscous, linear below the threshold velocity (friction study, Eq. 2)"),
         (3, "opensim", "OpenSim/Simbody (Hollars) static, dynamic and viscous friction"),
         (4, "elastic_anchor", "Elastic anchor: damped tangential spring to an anchor on the floor that slides beyond mu_s f_n with mu_k f_n (stateful, no creep)"),
+        (5, "smooth", "OpenSim/Simbody SmoothSphereHalfSpaceForce friction: the Hollars law on the slip speed sqrt(v^2 + eps)"),
     ],
 };
 
@@ -775,7 +788,7 @@ fn build() -> Vec<Variable> {
         let n = i + 1;
         b.output(format!("sphere[{n}].penetration"), Key::SpherePenetration(i), Some("m"), format!("Penetration of sphere {n} into the floor (negative: clearance)")).display_unit = Some("mm");
         b.output(format!("sphere[{n}].penetration_rate"), Key::SpherePenetrationRate(i), Some("m/s"), format!("Penetration rate of sphere {n}"));
-        b.output(format!("sphere[{n}].normal_force"), Key::SphereNormalForce(i), Some("N"), format!("Normal force of sphere {n} (>= 0)"));
+        b.output(format!("sphere[{n}].normal_force"), Key::SphereNormalForce(i), Some("N"), format!("Normal force of sphere {n} (>= 0; the smooth law pulls slightly during fast withdrawal, as OpenSim)"));
         for a in Axis::ALL {
             b.output(format!("sphere[{n}].friction.{}", a.name()), Key::SphereFriction(i, a), Some("N"), format!("Friction force of sphere {n} on the foot, ground axes, {} component", a.name()));
         }
@@ -918,6 +931,18 @@ fn build() -> Vec<Variable> {
         "JSON parameter file ({\"parameters\": {FMU parameter name: value}}), e.g. one written by `footcontact identify`; a relative path is resolved against the FMU's resources directory. Read and checked when set. Parameters set individually take precedence over the file's values, whatever the order; \"\" = none".into(),
     );
     // --- end issue 5
+
+    // OpenSim's SmoothSphereHalfSpaceForce, with OpenSim's names and OpenSim 4.6's defaults
+    // (Moco's example3DWalking sets stiffness 1e6, dissipation 2, friction 0.8/0.8/0.5, 0.2).
+    b.real_parameter("normal.smooth.stiffness", Key::SmoothStiffness, Tunable, 1.0, Some("Pa"), Some(0.0), Some(1e12), "SmoothSphereHalfSpaceForce stiffness: plane-strain modulus E (OpenSim default 1; Moco example: 1e6)");
+    b.real_parameter("normal.smooth.dissipation", Key::SmoothDissipation, Tunable, 0.0, Some("s/m"), Some(0.0), Some(1e4), "SmoothSphereHalfSpaceForce dissipation c (OpenSim default 0; Moco example: 2)");
+    b.real_parameter("normal.smooth.constant_contact_force", Key::SmoothConstantContactForce, Tunable, 1e-5, None, Some(0.0), Some(1.0), "SmoothSphereHalfSpaceForce constant_contact_force eps, added to d^2 (m^2) in the Hertz force and to v^2 (m^2/s^2) in the friction's slip speed, as OpenSim does (default 1e-5); must be > 0");
+    b.real_parameter("normal.smooth.hertz_smoothing", Key::SmoothHertzSmoothing, Tunable, 300.0, Some("1/m"), Some(0.0), Some(1e8), "SmoothSphereHalfSpaceForce hertz_smoothing b_d: the Hertz force is blended by (1 + tanh(b_d d))/2 (default 300); must be > 0");
+    b.real_parameter("normal.smooth.hunt_crossley_smoothing", Key::SmoothHuntCrossleySmoothing, Tunable, 50.0, Some("s/m"), Some(0.0), Some(1e8), "SmoothSphereHalfSpaceForce hunt_crossley_smoothing b_v: the damped force is blended by (1 + tanh(b_v (d_dot + 2/(3c))))/2 (default 50); must be > 0");
+    b.real_parameter("friction.smooth.static_friction", Key::SmoothStaticFriction, Tunable, 0.0, Some("1"), Some(0.0), Some(10.0), "SmoothSphereHalfSpaceForce static_friction mu_s (OpenSim default 0; Moco example: 0.8)");
+    b.real_parameter("friction.smooth.dynamic_friction", Key::SmoothDynamicFriction, Tunable, 0.0, Some("1"), Some(0.0), Some(10.0), "SmoothSphereHalfSpaceForce dynamic_friction mu_d (OpenSim default 0; Moco example: 0.8)");
+    b.real_parameter("friction.smooth.viscous_friction", Key::SmoothViscousFriction, Tunable, 0.0, Some("s/m"), Some(0.0), Some(1e4), "SmoothSphereHalfSpaceForce viscous_friction mu_v (OpenSim default 0; Moco example: 0.5)");
+    b.real_parameter("friction.smooth.transition_velocity", Key::SmoothTransitionVelocity, Tunable, 0.01, Some("m/s"), Some(1e-9), Some(10.0), "SmoothSphereHalfSpaceForce transition_velocity v_t0 (OpenSim default 0.01; Moco example: 0.2)");
     b.vars
 }
 

@@ -50,6 +50,7 @@ pub const UNITS: &[Unit] = &[
     Unit { name: "rad", base: base(0, 0, 0, 1), display_units: &[display("deg", 57.295_779_513_082_32)] },
     Unit { name: "rad/s", base: base(0, 0, -1, 1), display_units: &[display("deg/s", 57.295_779_513_082_32)] },
     Unit { name: "s/m", base: base(0, -1, 1, 0), display_units: &[] },
+    Unit { name: "1/m", base: base(0, -1, 0, 0), display_units: &[] },
     Unit { name: "N", base: base(1, 1, -2, 0), display_units: &[display("kN", 0.001)] },
     Unit { name: "N/m", base: base(1, 0, -2, 0), display_units: &[display("N/mm", 0.001)] },
     Unit { name: "N.s/m", base: base(1, 0, -1, 0), display_units: &[] },

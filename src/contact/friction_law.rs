@@ -4,7 +4,9 @@
 //! f_t = −|F(v)| t on the foot, and |F| is split into the terms the friction study plots
 //! (Coulomb, Stribeck, viscous; they sum to |F|). Friction acts only where the normal force is
 //! positive: with f_n ≤ 0 every term is zero, including the viscous ones that do not scale
-//! with f_n (a sphere off the floor cannot be dragged). At v = 0 the force is zero.
+//! with f_n (a sphere off the floor cannot be dragged). At v = 0 the force is zero. The smooth
+//! law ([`FrictionLaw::Smooth`], OpenSim's `SmoothSphereHalfSpaceForce`) follows its normal
+//! force wherever that is non-zero, also when it is slightly negative, as OpenSim does.
 //!
 //! What the regularised laws (1–3) cannot represent: sticking. Under a steady tangential load
 //! the contact must slip (creep) at the speed where F(v) balances the load, so a standing foot
@@ -49,10 +51,21 @@ pub enum FrictionLaw {
     /// floor that slides beyond μ_s f_n with the kinetic force μ_k f_n. The whole magnitude is
     /// reported as the Coulomb (static or kinetic) term. See [`super::anchor_friction`].
     ElasticAnchor(ElasticAnchor),
+    /// OpenSim's `SmoothSphereHalfSpaceForce` friction (Simbody): the Hollars law of
+    /// [`FrictionLaw::OpenSim`] on the regularised slip speed v_s = √(|v_t|² + ε), directed
+    /// along v_t / v_s:
+    /// f_t = −f_n [min(v_s/v_t0, 1)(μ_d + 2(μ_s − μ_d)/(1 + (v_s/v_t0)²)) + μ_v v_s] v_t / v_s.
+    ///
+    /// Units as [`FrictionLaw::OpenSim`]; ε (m²/s² here) is the normal law's
+    /// constant_contact_force, which OpenSim uses for both. Smooth at v_t = 0 (slope
+    /// −f_n F(√ε)/√ε), but not at v_s = v_t0, where min(·, 1) switches: the slope of |f_t| in
+    /// v_s jumps by μ_s f_n / v_t0 there. Terms: those of the Hollars law at v_s, each scaled by
+    /// |v_t| / v_s (they sum to |f_t| where f_n > 0, to −|f_t| where f_n < 0).
+    Smooth { static_coefficient: f64, dynamic_coefficient: f64, viscous_coefficient: f64, transition_velocity: f64, constant_contact_force: f64 },
 }
 
 /// Friction on the foot: the vector, and its magnitude split into the law's terms
-/// (coulomb + stribeck + viscous = |force|).
+/// (coulomb + stribeck + viscous = |force|; −|force| under the smooth law's small pull).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FrictionForce {
     pub force: Vec3,
@@ -164,6 +177,13 @@ impl FrictionLaw {
                 positive("friction.opensim.transition_velocity", transition_velocity)
             }
             FrictionLaw::ElasticAnchor(law) => law.validate(),
+            FrictionLaw::Smooth { static_coefficient, dynamic_coefficient, viscous_coefficient, transition_velocity, constant_contact_force } => {
+                non_negative("friction.smooth.static_friction", static_coefficient)?;
+                non_negative("friction.smooth.dynamic_friction", dynamic_coefficient)?;
+                non_negative("friction.smooth.viscous_friction", viscous_coefficient)?;
+                positive("friction.smooth.transition_velocity", transition_velocity)?;
+                positive("normal.smooth.constant_contact_force", constant_contact_force)
+            }
         }
     }
 
@@ -176,6 +196,21 @@ impl FrictionLaw {
     /// Zero (all terms) for `normal_force` ≤ 0 and for zero slip.
     #[inline]
     pub fn friction(&self, normal_force: f64, slip: &Vec3) -> FrictionForce {
+        if let FrictionLaw::Smooth { constant_contact_force, .. } = *self {
+            // Any finite f_n ≠ 0, any slip: v_s > 0 always.
+            if normal_force == 0.0 {
+                return FrictionForce::default();
+            }
+            let slip_speed = (slip.norm_squared() + constant_contact_force).sqrt();
+            let (coulomb, stribeck, viscous) = self.terms(normal_force, slip_speed);
+            let scale = slip.norm() / slip_speed;
+            return FrictionForce {
+                force: slip * (-(coulomb + stribeck + viscous) / slip_speed),
+                coulomb: coulomb * scale,
+                stribeck: stribeck * scale,
+                viscous: viscous * scale,
+            };
+        }
         let speed = slip.norm();
         // Written as a positive test so that NaN fails it; a zero or non-finite slip has no direction.
         let loaded_and_slipping = normal_force > 0.0 && speed > 0.0 && speed.is_finite();
@@ -210,7 +245,8 @@ impl FrictionLaw {
                     viscous * v_eval * scale,
                 )
             }
-            FrictionLaw::OpenSim { static_coefficient, dynamic_coefficient, viscous_coefficient, transition_velocity } => {
+            FrictionLaw::OpenSim { static_coefficient, dynamic_coefficient, viscous_coefficient, transition_velocity }
+            | FrictionLaw::Smooth { static_coefficient, dynamic_coefficient, viscous_coefficient, transition_velocity, .. } => {
                 let ratio = v / transition_velocity;
                 let ramp = f_n * ratio.min(1.0);
                 (

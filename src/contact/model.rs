@@ -215,10 +215,10 @@ impl ContactModel {
         let mut wrench = Wrench::default();
         for (i, sphere) in self.spheres.iter().enumerate().filter(|(_, s)| s.segment == segment) {
             let (contact, arm) = sphere_plane_axis::<UP>(&sphere.center, sphere.radius, &rotation, kinematics, &self.floor);
-            let f_n = if contact.in_contact { self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius) } else { 0.0 };
-            if f_n > 0.0 {
+            let f_n = self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius);
+            if f_n != 0.0 {
                 let friction = match (&self.friction_law, state) {
-                    (FrictionLaw::ElasticAnchor(law), Some(state)) => law.friction::<UP>(f_n, &contact.point, &contact.slip_velocity, &mut state.anchors[i].clone()),
+                    (FrictionLaw::ElasticAnchor(law), Some(state)) if f_n > 0.0 => law.friction::<UP>(f_n, &contact.point, &contact.slip_velocity, &mut state.anchors[i].clone()),
                     (law, _) => law.friction(f_n, &contact.slip_velocity),
                 };
                 let mut force = friction.force;
@@ -250,19 +250,24 @@ impl ContactModel {
             let (contact, arm) = sphere_plane_axis::<UP>(&sphere.center, sphere.radius, rotation, segment, &self.floor);
             // Written field by field into the slot: no intermediate copy of the result.
             slot.contact = contact;
-            let f_n = if contact.in_contact {
+            if contact.in_contact {
                 contacts += 1;
                 in_contact |= 1 << i;
-                self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius)
-            } else {
-                0.0
-            };
+            }
+            // 0 out of contact but for the smooth law, which acts at every penetration.
+            let f_n = self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius);
             let anchor = state.as_deref_mut().map(|s| &mut s.anchors[i]);
-            if f_n > 0.0 {
-                // Where the normal law gives f ≤ 0 (fast withdrawal), no friction either.
+            if f_n != 0.0 {
+                // Where a non-smooth normal law gives f ≤ 0 (fast withdrawal), no friction either;
+                // the smooth law's friction follows its (slightly negative) pull, as OpenSim's.
                 let friction = match (&self.friction_law, anchor) {
-                    (FrictionLaw::ElasticAnchor(law), Some(anchor)) => {
+                    (FrictionLaw::ElasticAnchor(law), Some(anchor)) if f_n > 0.0 => {
                         law.friction::<UP>(f_n, &contact.point, &contact.slip_velocity, anchor)
+                    }
+                    (FrictionLaw::ElasticAnchor(_), Some(anchor)) => {
+                        // An anchor holds only under a pushing normal force.
+                        *anchor = Anchor::default();
+                        FrictionForce::default()
                     }
                     (law, _) => law.friction(f_n, &contact.slip_velocity),
                 };

@@ -4,9 +4,11 @@
 //! the sphere radius R (m) to the magnitude of the normal force (N) on the foot, along the
 //! floor normal. None of them is a volumetric model: a sphere carries one point force, so the
 //! pressure distribution under the sole is represented only by the number and placement of
-//! spheres, and the spheres do not interact with each other. All are clamped at zero: the
-//! floor only pushes (no adhesion), which makes the force non-smooth where the damping term
-//! would pull during fast withdrawal.
+//! spheres, and the spheres do not interact with each other. All but the smooth law are clamped
+//! at zero: the floor only pushes (no adhesion), which makes the force non-smooth where the
+//! damping term would pull during fast withdrawal. The smooth law ([`NormalLaw::Smooth`],
+//! OpenSim's `SmoothSphereHalfSpaceForce`) replaces every switch by a tanh blend, as OpenSim
+//! does: it acts (weakly) before contact and pulls slightly during fast withdrawal.
 use super::ParameterError;
 
 /// How the Hunt–Crossley hysteresis damping χ is obtained.
@@ -54,6 +56,20 @@ pub enum NormalLaw {
     /// Cannot represent point contacts (f ∝ √R: R = 0 carries nothing; `ContactModel::new`
     /// rejects it) nor different materials on foot and floor (one E for both).
     OpenSimHertz { modulus: f64, dissipation: f64 },
+    /// OpenSim's `SmoothSphereHalfSpaceForce` (Simbody, after Serrancolí et al. 2019; used by
+    /// Moco's examples and Falisse's predictive simulations), written as Simbody computes it:
+    /// with k = E^(2/3)/2, ε the constant_contact_force, b_d the hertz_smoothing and b_v the
+    /// hunt_crossley_smoothing,
+    /// f_H = (4/3) k √(R k) (δ² + ε)^(3/4) · (1 + tanh(b_d δ))/2,
+    /// f = f_H (1 + 1.5 c δ̇) · (1 + tanh(b_v (δ̇ + 2/(3c))))/2.
+    ///
+    /// Units: E in Pa, c in s/m, ε in m² (despite its OpenSim name, it is added to δ²), b_d in
+    /// 1/m, b_v in s/m. With equal E this is [`NormalLaw::OpenSimHertz`] smoothed: the same
+    /// (√2/3) E √R δ^1.5 deep in contact. Evaluated at every δ (no contact switch, no clamp):
+    /// √ε ≈ 3.2 mm of effective depth at the default ε (7.5 N at δ = 0 for E = 1e6, R = 0.035),
+    /// 0.2 N at 1 cm clearance; during withdrawal faster than 2/(3c) the force turns slightly
+    /// negative (at most ~0.8 % of f_H with the defaults), as in OpenSim.
+    Smooth { stiffness: f64, dissipation: f64, constant_contact_force: f64, hertz_smoothing: f64, hunt_crossley_smoothing: f64 },
 }
 
 /// χ from a restitution coefficient `e` and impact velocity `v0` for stiffness `k`; `direct`
@@ -118,7 +134,9 @@ impl NormalLaw {
     }
 
     /// Checks the coefficients; the error names the FMU parameter. Stiffnesses finite and
-    /// > 0, damping finite and ≥ 0, Hunt–Crossley exponent in [1, 3], damping exponent in [0, 3].
+    /// > 0, damping finite and ≥ 0, Hunt–Crossley exponent in [1, 3], damping exponent in [0, 3];
+    /// the smooth law's constant_contact_force and smoothings finite and > 0 (ε = 0 would make
+    /// the slip speed of its friction partner 0/0 at rest).
     pub fn validate(&self) -> Result<(), ParameterError> {
         const POSITIVE: &str = "finite and > 0";
         const NON_NEGATIVE: &str = "finite and >= 0";
@@ -137,51 +155,110 @@ impl NormalLaw {
                 check(modulus.is_finite() && modulus > 0.0, "normal.opensim.stiffness", modulus, POSITIVE)?;
                 check(dissipation.is_finite() && dissipation >= 0.0, "normal.opensim.dissipation", dissipation, NON_NEGATIVE)
             }
+            NormalLaw::Smooth { stiffness, dissipation, constant_contact_force, hertz_smoothing, hunt_crossley_smoothing } => {
+                check(stiffness.is_finite() && stiffness > 0.0, "normal.smooth.stiffness", stiffness, POSITIVE)?;
+                check(dissipation.is_finite() && dissipation >= 0.0, "normal.smooth.dissipation", dissipation, NON_NEGATIVE)?;
+                check(constant_contact_force.is_finite() && constant_contact_force > 0.0, "normal.smooth.constant_contact_force", constant_contact_force, POSITIVE)?;
+                check(hertz_smoothing.is_finite() && hertz_smoothing > 0.0, "normal.smooth.hertz_smoothing", hertz_smoothing, POSITIVE)?;
+                check(hunt_crossley_smoothing.is_finite() && hunt_crossley_smoothing > 0.0, "normal.smooth.hunt_crossley_smoothing", hunt_crossley_smoothing, POSITIVE)
+            }
         }
     }
 
     /// True when the law's force is proportional to √R, so a point contact (R = 0) carries nothing.
     pub fn needs_radius(&self) -> bool {
-        matches!(self, NormalLaw::OpenSimHertz { .. })
+        matches!(self, NormalLaw::OpenSimHertz { .. } | NormalLaw::Smooth { .. })
     }
 
-    /// Normal force for penetration δ > 0, rate δ̇ and sphere radius R; 0 where the law gives ≤ 0.
+    /// True for the smooth law: it acts at every penetration, also before contact (δ ≤ 0).
+    pub fn is_smooth(&self) -> bool {
+        matches!(self, NormalLaw::Smooth { .. })
+    }
+
+    /// Normal force for penetration δ, rate δ̇ and sphere radius R. The non-smooth laws give
+    /// 0 for δ ≤ 0 (NaN counts as no contact) and where they would give ≤ 0; the smooth law
+    /// its value at every δ.
     #[inline]
     pub fn normal_force(&self, penetration: f64, penetration_rate: f64, radius: f64) -> f64 {
-        // NaN counts as "no contact".
-        if penetration.is_nan() || penetration <= 0.0 {
-            return 0.0;
-        }
+        self.normal_force_partials(penetration, penetration_rate, radius).0
+    }
+
+    /// (f, ∂f/∂δ, ∂f/∂δ̇) at (δ, δ̇, R). Where a non-smooth law is switched off (δ ≤ 0, or the
+    /// clamp at f ≤ 0) the partials are those of the zero branch (0, 0); at δ = 0 exactly, too.
+    /// The linear spring's force is continuous at onset but its slope jumps from 0 to k there;
+    /// Hunt–Crossley (m > 1) and Hertz have continuous slopes at onset, and all jump at the clamp.
+    #[inline]
+    pub fn normal_force_partials(&self, penetration: f64, penetration_rate: f64, radius: f64) -> (f64, f64, f64) {
         let (delta, rate) = (penetration, penetration_rate);
-        let f = match *self {
-            NormalLaw::HuntCrossley { stiffness, exponent, damping } => power(delta, exponent) * (stiffness + damping * rate),
+        let (f, d_delta, d_rate) = match *self {
+            NormalLaw::Smooth { stiffness, dissipation, constant_contact_force, hertz_smoothing, hunt_crossley_smoothing } => {
+                // Not clamped and not switched: OpenSim's value and slopes at every δ.
+                let (f_hertz, d_hertz) = smooth_hertz(stiffness, constant_contact_force, hertz_smoothing, delta, radius);
+                let c = dissipation;
+                let damping = 1.0 + 1.5 * c * rate;
+                // With c = 0 the blend is tanh(+∞) = 1 and its slope 0, as in Simbody.
+                let t = (hunt_crossley_smoothing * (rate + 2.0 / (3.0 * c))).tanh();
+                let blend = 0.5 + 0.5 * t;
+                let d_blend = 0.5 * hunt_crossley_smoothing * (1.0 - t * t);
+                return (f_hertz * damping * blend, d_hertz * damping * blend, f_hertz * (1.5 * c * blend + damping * d_blend));
+            }
+            _ if delta.is_nan() || delta <= 0.0 => return (0.0, 0.0, 0.0),
+            NormalLaw::HuntCrossley { stiffness, exponent, damping } => {
+                let p = power(delta, exponent);
+                (p * (stiffness + damping * rate), exponent * p / delta * (stiffness + damping * rate), damping * p)
+            }
             NormalLaw::LinearSpring { stiffness, damping, damping_exponent } => {
-                stiffness * delta + damping * power(delta, damping_exponent) * rate
+                let p = power(delta, damping_exponent);
+                (stiffness * delta + damping * p * rate, stiffness + damping * damping_exponent * p / delta * rate, damping * p)
             }
             NormalLaw::OpenSimHertz { modulus, dissipation } => {
-                OPENSIM_HERTZ_FACTOR * modulus * radius.max(0.0).sqrt() * delta * delta.sqrt() * (1.0 + 1.5 * dissipation * rate)
+                let a = OPENSIM_HERTZ_FACTOR * modulus * radius.max(0.0).sqrt();
+                let root = delta.sqrt();
+                let damping = 1.0 + 1.5 * dissipation * rate;
+                (a * delta * root * damping, 1.5 * a * root * damping, a * delta * root * 1.5 * dissipation)
             }
         };
-        f.max(0.0)
+        if f > 0.0 {
+            (f, d_delta, d_rate)
+        } else {
+            (0.0, 0.0, 0.0)
+        }
     }
 
     /// Elastic energy stored at penetration δ (the integral of the spring part), J:
-    /// K δ^(m+1)/(m+1); k δ²/2; (√2/3) E √R δ^2.5 / 2.5. Zero for δ ≤ 0.
+    /// K δ^(m+1)/(m+1); k δ²/2; (√2/3) E √R δ^2.5 / 2.5. Zero for δ ≤ 0. The smooth law has no
+    /// closed-form integral; it gives OpenSim's approximation (2/5) f_H δ (negative for δ < 0,
+    /// as in OpenSim).
     pub fn potential_energy(&self, penetration: f64, radius: f64) -> f64 {
-        if penetration.is_nan() || penetration <= 0.0 {
-            return 0.0;
-        }
         let delta = penetration;
         match *self {
-            NormalLaw::HuntCrossley { stiffness, exponent, .. } => {
-                stiffness * power(delta, exponent) * delta / (exponent + 1.0)
+            NormalLaw::Smooth { stiffness, constant_contact_force, hertz_smoothing, .. } => {
+                0.4 * smooth_hertz(stiffness, constant_contact_force, hertz_smoothing, delta, radius).0 * delta
             }
+            _ if delta.is_nan() || delta <= 0.0 => 0.0,
+            NormalLaw::HuntCrossley { stiffness, exponent, .. } => stiffness * power(delta, exponent) * delta / (exponent + 1.0),
             NormalLaw::LinearSpring { stiffness, .. } => 0.5 * stiffness * delta * delta,
             NormalLaw::OpenSimHertz { modulus, .. } => {
                 OPENSIM_HERTZ_FACTOR * modulus * radius.max(0.0).sqrt() * delta * delta * delta.sqrt() / 2.5
             }
         }
     }
+}
+
+/// The smooth law's Hertz part f_H (see [`NormalLaw::Smooth`]) in Simbody's operation order,
+/// and its slope ∂f_H/∂δ.
+#[inline]
+fn smooth_hertz(stiffness: f64, constant_contact_force: f64, hertz_smoothing: f64, penetration: f64, radius: f64) -> (f64, f64) {
+    let k = 0.5 * stiffness.powf(2.0 / 3.0);
+    let scale = (4.0 / 3.0) * k * (radius * k).sqrt();
+    let s = penetration * penetration + constant_contact_force;
+    let root = s.sqrt();
+    let g = root.powf(1.5); // (δ² + ε)^(3/4)
+    let d_g = 1.5 * penetration * g / s;
+    let t = (hertz_smoothing * penetration).tanh();
+    let blend = 0.5 + 0.5 * t;
+    let d_blend = 0.5 * hertz_smoothing * (1.0 - t * t);
+    (scale * g * blend, scale * (d_g * blend + g * d_blend))
 }
 
 #[cfg(test)]

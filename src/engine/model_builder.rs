@@ -61,7 +61,14 @@ fn normal_law(store: &VariableStore) -> Result<NormalLaw, EngineError> {
             modulus: store.real(Key::OpenSimStiffness),
             dissipation: store.real(Key::OpenSimDissipation),
         },
-        other => return Err(EngineError::new(format!("contact.normal_law = {other} is not allowed: 1..3"))),
+        4 => NormalLaw::Smooth {
+            stiffness: store.real(Key::SmoothStiffness),
+            dissipation: store.real(Key::SmoothDissipation),
+            constant_contact_force: store.real(Key::SmoothConstantContactForce),
+            hertz_smoothing: store.real(Key::SmoothHertzSmoothing),
+            hunt_crossley_smoothing: store.real(Key::SmoothHuntCrossleySmoothing),
+        },
+        other => return Err(EngineError::new(format!("contact.normal_law = {other} is not allowed: 1..4"))),
     })
 }
 
@@ -92,7 +99,15 @@ fn friction_law(store: &VariableStore) -> Result<FrictionLaw, EngineError> {
             stiffness: store.real(Key::ElasticAnchorStiffness),
             damping: store.real(Key::ElasticAnchorDamping),
         }),
-        other => return Err(EngineError::new(format!("contact.friction_law = {other} is not allowed: 1..4"))),
+        // OpenSim uses one constant_contact_force for the Hertz depth and the slip speed.
+        5 => FrictionLaw::Smooth {
+            static_coefficient: store.real(Key::SmoothStaticFriction),
+            dynamic_coefficient: store.real(Key::SmoothDynamicFriction),
+            viscous_coefficient: store.real(Key::SmoothViscousFriction),
+            transition_velocity: store.real(Key::SmoothTransitionVelocity),
+            constant_contact_force: store.real(Key::SmoothConstantContactForce),
+        },
+        other => return Err(EngineError::new(format!("contact.friction_law = {other} is not allowed: 1..5"))),
     })
 }
 
