@@ -567,7 +567,7 @@ mod tests {
         for up in [UpAxis::Y, UpAxis::Z] {
             for (normal, friction) in laws() {
                 for (preset, lift) in [("opensim-moco-6", -0.015), ("foot-model-paper-9", -0.045)] {
-                    let floor = Floor { height: 0.002, up, belt_velocity: if up == UpAxis::Y { Vec3::new(-0.3, 0.0, 0.0) } else { Vec3::new(-0.3, 0.0, 0.0) } };
+                    let floor = Floor { height: 0.002, up, belt_velocity: Vec3::new(-0.3, 0.0, 0.0) };
                     let model = ContactModel::new(sphere_preset(preset).unwrap(), normal, friction, floor, 1.0).unwrap();
                     let mut kin = walking_foot(up);
                     let n = floor.normal();

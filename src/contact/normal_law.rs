@@ -134,7 +134,7 @@ impl NormalLaw {
     }
 
     /// Checks the coefficients; the error names the FMU parameter. Stiffnesses finite and
-    /// > 0, damping finite and ≥ 0, Hunt–Crossley exponent in [1, 3], damping exponent in [0, 3];
+    /// positive, damping finite and ≥ 0, Hunt–Crossley exponent in [1, 3], damping exponent in [0, 3];
     /// the smooth law's constant_contact_force and smoothings finite and positive (ε = 0 would
     /// make the slip speed of its friction partner 0/0 at rest).
     pub fn validate(&self) -> Result<(), ParameterError> {
