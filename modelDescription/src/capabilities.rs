@@ -30,7 +30,7 @@ pub const CO_SIMULATION: CoSimulationCapabilities = CoSimulationCapabilities {
     can_not_use_memory_management_functions: true,
     can_get_and_set_fmu_state: true,
     can_serialize_fmu_state: true,
-    provides_directional_derivative: false,
+    provides_directional_derivative: true,
 };
 
 /// The log categories declared in `<LogCategories>`: (name, description). The `fmi2` layer

@@ -13,7 +13,7 @@ pub use capabilities::{
     CoSimulationCapabilities, CO_SIMULATION, DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME,
     GENERATION_TOOL, LOG_CATEGORIES,
 };
-pub use table::enumerations;
+pub use table::{enumerations, input_segment, output_depends_on_input, parameter_affects_initial_outputs};
 
 pub use table::{
     variables, Axis, Causality, Enumeration, Initial, Key, QuaternionPart, Segment, Start,

@@ -263,6 +263,50 @@ pub enum DynamicsKey {
     Steps,
 }
 
+/// The segment whose kinematics a contact-mode input is part of; None for other variables.
+pub fn input_segment(key: Key) -> Option<Segment> {
+    match key {
+        Key::Position(s, _) | Key::Orientation(s, _) | Key::Velocity(s, _) | Key::AngularVelocity(s, _) => Some(s),
+        _ => None,
+    }
+}
+
+/// Whether output `output` can change, at the same instant, when input `input` is set: the
+/// structure behind `ModelStructure`'s dependencies and the directional derivatives. The union
+/// over both modes (`mode` is a parameter): in the contact mode the contact outputs follow the
+/// segment inputs (a segment's wrench its own segment's, the rest both); in the dynamics mode
+/// they and the chain's outputs follow the driving inputs, except the MTP state (angle, speed,
+/// and the spring-damper's moment and energy, which the re-attached chain keeps) and what
+/// accumulates over steps (dissipated energies, step count). Step-averaged outputs are constant
+/// between communication points but read the current values before the first step, so they
+/// follow their instantaneous counterparts.
+pub fn output_depends_on_input(output: Key, input: Key) -> bool {
+    let drive = matches!(input, Key::Dynamics(_));
+    match output {
+        Key::SegmentForce(s, _) | Key::SegmentMoment(s, _) | Key::MeanSegmentForce(s, _) | Key::MeanSegmentMoment(s, _) => {
+            drive || input_segment(input) == Some(s)
+        }
+        Key::Dynamics(
+            DynamicsKey::MtpAngle
+            | DynamicsKey::MtpSpeed
+            | DynamicsKey::MtpMoment
+            | DynamicsKey::SpringEnergy
+            | DynamicsKey::ContactDissipated
+            | DynamicsKey::FrictionDissipated
+            | DynamicsKey::MtpDissipated
+            | DynamicsKey::Steps,
+        ) => false,
+        Key::Dynamics(_) => drive,
+        _ => drive || input_segment(input).is_some(),
+    }
+}
+
+/// Whether parameter `parameter` can change the outputs at initialization (the Knowns of
+/// `ModelStructure/InitialUnknowns`): all but the step controls, which act only inside steps.
+pub fn parameter_affects_initial_outputs(parameter: Key) -> bool {
+    !matches!(parameter, Key::MaxSubstep | Key::Dynamics(DynamicsKey::MaxStep | DynamicsKey::Tolerance))
+}
+
 pub const MODE: Enumeration = Enumeration {
     name: "Mode",
     description: "What the FMU computes",

@@ -7,14 +7,15 @@
 //! - `ModelStructure/Outputs` lists every `causality="output"` variable exactly once, by 1-based
 //!   `ScalarVariable` index, ascending. Its `dependencies` may name only inputs, continuous
 //!   states and the independent variable (we have no states and no independent variable in
-//!   Co-Simulation), so they are the input indices: every output depends directly on the inputs.
+//!   Co-Simulation), so they are input indices: those the table's structure says the output
+//!   follows ([`crate::output_depends_on_input`]), written on every entry, empty where none
+//!   (some masters refuse an FMU whose entries leave the attribute out, as the standard allows).
 //! - `ModelStructure/InitialUnknowns` lists exactly the outputs with `initial` = `approx` or
 //!   `calculated`, the `calculatedParameter`s and (with `<Derivatives>`) states and derivatives,
 //!   ascending. Its Knowns are the inputs, every variable with `initial="exact"` (our parameters)
-//!   and the independent variable. The initial outputs depend on the inputs *and* on the
-//!   parameters (floor height, sphere set, law coefficients, ...), so `dependencies` is omitted,
-//!   which the standard defines as "depends on all Knowns" — the exact truth, without a list of
-//!   ~140 indices on each of ~200 entries.
+//!   and the independent variable. The initial outputs depend on their inputs *and* on the
+//!   parameters (floor height, sphere set, law coefficients, ...; all but the step controls,
+//!   [`crate::parameter_affects_initial_outputs`]): listed explicitly on every entry.
 //! - Inputs carry no `initial` attribute (its only legal value would be the default) but must
 //!   have a `start`; `initial="exact"` variables must have a `start`; `initial="calculated"`
 //!   ones must not.
@@ -521,17 +522,42 @@ fn int_start(v: &Variable, s: &Start) -> String {
     }
 }
 
+/// The 1-based indices, as the `dependencies` attribute's text.
+fn index_list(indices: impl Iterator<Item = u32>) -> String {
+    indices.map(|i| i.to_string()).collect::<Vec<_>>().join(" ")
+}
+
+/// 1-based indices of the inputs output `v` depends on (see [`crate::output_depends_on_input`]).
+pub fn output_dependencies(v: &Variable) -> Vec<u32> {
+    indices_where(|k| k.causality == Causality::Input && crate::output_depends_on_input(v.key, k.key))
+}
+
+/// 1-based indices of the Knowns initial unknown `v` depends on: its inputs and every parameter
+/// that shapes the outputs at initialization.
+pub fn initial_dependencies(v: &Variable) -> Vec<u32> {
+    use crate::table::Initial;
+    indices_where(|k| {
+        (k.causality == Causality::Input && crate::output_depends_on_input(v.key, k.key))
+            || (k.initial == Some(Initial::Exact) && crate::parameter_affects_initial_outputs(k.key))
+    })
+}
+
 fn model_structure() -> ModelStructure {
-    let inputs = input_indices();
-    let deps = inputs.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
     let outputs = output_indices();
     let initial = initial_unknown_indices();
+    let variable = |index: u32| &variables()[index as usize - 1];
     ModelStructure {
         outputs: (!outputs.is_empty()).then(|| Unknowns {
-            unknowns: outputs.iter().map(|&index| Unknown { index, dependencies: Some(deps.clone()) }).collect(),
+            unknowns: outputs
+                .iter()
+                .map(|&index| Unknown { index, dependencies: Some(index_list(output_dependencies(variable(index)).into_iter())) })
+                .collect(),
         }),
         initial_unknowns: (!initial.is_empty()).then(|| Unknowns {
-            unknowns: initial.iter().map(|&index| Unknown { index, dependencies: None }).collect(),
+            unknowns: initial
+                .iter()
+                .map(|&index| Unknown { index, dependencies: Some(index_list(initial_dependencies(variable(index)).into_iter())) })
+                .collect(),
         }),
     }
 }
@@ -657,8 +683,7 @@ mod tests {
     fn model_structure_follows_the_standard() {
         let xml = model_description_xml();
         let els = elements(&xml);
-        let inputs: Vec<String> = input_indices().iter().map(|i| i.to_string()).collect();
-        let deps = inputs.join(" ");
+        let inputs = input_indices();
         let outputs: Vec<_> = els.iter().filter(|e| e.0 == "Outputs").collect();
         let expected: Vec<u32> = variables()
             .iter()
@@ -666,16 +691,46 @@ mod tests {
             .map(|v| v.value_reference + 1)
             .collect();
         assert_eq!(outputs.len(), expected.len());
+        let parse = |s: &str| s.split_whitespace().map(|x| x.parse::<u32>().unwrap()).collect::<Vec<u32>>();
         for (u, idx) in outputs.iter().zip(&expected) {
             assert_eq!(u.2["index"], idx.to_string());
-            assert_eq!(u.2["dependencies"], deps);
+            // Always written (empty where none); only inputs, ascending.
+            let deps = parse(&u.2["dependencies"]);
+            assert!(deps.iter().all(|d| inputs.contains(d)) && deps.windows(2).all(|w| w[0] < w[1]), "{idx}");
         }
         let initial: Vec<_> = els.iter().filter(|e| e.0 == "InitialUnknowns").collect();
         assert_eq!(initial.len(), expected.len());
         for (u, idx) in initial.iter().zip(&expected) {
             assert_eq!(u.2["index"], idx.to_string());
-            assert!(!u.2.contains_key("dependencies"));
+            let deps = parse(&u.2["dependencies"]);
+            let knowns_ok = deps.iter().all(|&d| {
+                let k = &variables()[d as usize - 1];
+                k.causality == Causality::Input || k.initial == Some(crate::table::Initial::Exact)
+            });
+            assert!(knowns_ok && deps.windows(2).all(|w| w[0] < w[1]), "{idx}");
         }
+    }
+
+    #[test]
+    fn dependencies_are_the_tables_structure() {
+        use crate::{Key, Segment};
+        let name = |n: &str| crate::value_reference(n).unwrap() + 1;
+        let deps = |n: &str| output_dependencies(&variables()[name(n) as usize - 1]);
+        // A segment's wrench: its own segment's 13 inputs and the dynamics mode's 15.
+        let hindfoot = deps("hindfoot.force.x");
+        assert_eq!(hindfoot.len(), 13 + 15);
+        assert!(hindfoot.iter().all(|&d| !matches!(variables()[d as usize - 1].key, k if crate::input_segment(k) == Some(Segment::Toes))));
+        assert_eq!(deps("grf.force.y").len(), 26 + 15);
+        assert_eq!(deps("sphere[16].normal_force").len(), 26 + 15);
+        assert!(deps("mtp.angle").is_empty() && deps("energy.dissipated_friction").is_empty());
+        assert_eq!(deps("knee.force.y").len(), 15);
+        assert!(matches!(variables()[deps("knee.force.y")[0] as usize - 1].key, Key::Dynamics(_)));
+        assert_eq!(deps("toes.mean_moment.z"), deps("toes.moment.z"));
+        // Initial unknowns: the same inputs and the parameters but the step controls.
+        let v = &variables()[name("grf.force.y") as usize - 1];
+        let initial = initial_dependencies(v);
+        assert!(initial.contains(&name("floor.height")) && initial.contains(&name("sphere[3].radius")));
+        assert!(!initial.contains(&name("cosimulation.max_substep")));
     }
 
     #[test]

@@ -61,7 +61,7 @@ pub struct Engine {
     pub(super) phase: SetPhase,
     /// Built from the parameters when first needed and at `exit_initialization`; rebuilt when a
     /// tunable parameter changes.
-    model: Option<ContactModel>,
+    pub(super) model: Option<ContactModel>,
     /// The contact state at the current communication point, committed by `do_step`.
     pub(super) contact_state: ContactState,
     /// du/dt of the Real inputs, in [`inputs()`] order (0: held).
@@ -84,6 +84,8 @@ pub struct Engine {
     /// inputs set since): what a saved state must reproduce.
     pub(super) outputs_integrated: bool,
     // --- end issue 3
+    /// The contact mode's partials at the point they were computed for (directional derivatives).
+    pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
 }
 
 impl Default for Engine {
@@ -99,12 +101,12 @@ pub const INPUT_COUNT: usize = 41;
 
 /// The value references of the inputs, segment by segment (position, orientation w..z,
 /// velocity, angular velocity), and the input index of every value reference.
-struct Inputs {
-    vrs: [u32; INPUT_COUNT],
+pub(super) struct Inputs {
+    pub(super) vrs: [u32; INPUT_COUNT],
     index_of: Vec<Option<usize>>,
 }
 
-fn inputs() -> &'static Inputs {
+pub(super) fn inputs() -> &'static Inputs {
     static INPUTS: OnceLock<Inputs> = OnceLock::new();
     INPUTS.get_or_init(|| {
         let mut keys = Vec::new();
@@ -138,7 +140,7 @@ fn inputs() -> &'static Inputs {
     })
 }
 
-fn input_index(vr: u32) -> Option<usize> {
+pub(super) fn input_index(vr: u32) -> Option<usize> {
     inputs().index_of.get(vr as usize).copied().flatten()
 }
 
@@ -184,6 +186,7 @@ impl Engine {
             dynamics: None,
             dynamics_outputs: None,
             outputs_integrated: false,
+            jacobian_cache: None,
         }
     }
 
@@ -509,7 +512,7 @@ impl Engine {
     }
 
     /// Inputs far outside a foot's range overflow the force laws: refused, never ±inf or NaN out.
-    fn check_finite(&self, result: &ContactResult) -> Result<(), EngineError> {
+    pub(super) fn check_finite(&self, result: &ContactResult) -> Result<(), EngineError> {
         let Some((name, value)) = non_finite_output(result) else { return Ok(()) };
         let (input, x) = self.largest_input();
         Err(EngineError::new(format!(
@@ -527,7 +530,7 @@ impl Engine {
     }
 
     /// As [`Engine::check_finite`] for everything the dynamics mode outputs.
-    fn check_dynamics_finite(&self, outputs: &FootOutputs) -> Result<(), EngineError> {
+    pub(super) fn check_dynamics_finite(&self, outputs: &FootOutputs) -> Result<(), EngineError> {
         self.check_finite(&outputs.contact)?;
         let Some((name, value)) = non_finite_dynamics_output(outputs) else { return Ok(()) };
         let (input, x) = self.largest_input();

@@ -3,6 +3,7 @@
 //! of [`Engine`]; tools use [`ParameterSet`] to get the same model without the FMU.
 
 mod cosimulation;
+mod directional;
 // --- issue 3: forward dynamics
 mod dynamics_mode;
 // --- end issue 3

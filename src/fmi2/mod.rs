@@ -459,21 +459,24 @@ pub extern "C" fn fmi2DeSerializeFMUstate(c: Fmi2Component, bytes: *const Fmi2By
     })
 }
 
-fn not_offered(c: Fmi2Component, function: &'static str, capability: &'static str) -> Fmi2Status {
-    guarded(c, function, ANY_BUT_FATAL, |_| Err(format!("not supported by this FMU ({capability})")))
-}
-
 #[no_mangle]
 pub extern "C" fn fmi2GetDirectionalDerivative(
     c: Fmi2Component,
-    _unknown: *const Fmi2ValueReference,
-    _n_unknown: usize,
-    _known: *const Fmi2ValueReference,
-    _n_known: usize,
-    _dv_known: *const Fmi2Real,
-    _dv_unknown: *mut Fmi2Real,
+    unknown: *const Fmi2ValueReference,
+    n_unknown: usize,
+    known: *const Fmi2ValueReference,
+    n_known: usize,
+    dv_known: *const Fmi2Real,
+    dv_unknown: *mut Fmi2Real,
 ) -> Fmi2Status {
-    not_offered(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative = false")
+    guarded(c, "fmi2GetDirectionalDerivative", GETTABLE, |comp| {
+        let unknowns = input_slice(unknown, n_unknown, "vUnknown_ref")?;
+        let knowns = input_slice(known, n_known, "vKnown_ref")?;
+        let seed = input_slice(dv_known, n_known, "dvKnown")?;
+        let values = output_slice(dv_unknown, n_unknown, "dvUnknown")?;
+        comp.engine.directional_derivative(unknowns, knowns, seed, values).map_err(|e| e.message)?;
+        Ok(Fmi2Status::Ok)
+    })
 }
 
 // ---------------------------------------------------------------- co-simulation
