@@ -1,7 +1,8 @@
 //! Speed of the contact evaluation (6 and 9 spheres, all in contact), of one co-simulation
 //! step through the C ABI (set 26 inputs, fmi2DoStep, get 12 outputs; also with the stateful
-//! friction law and with input derivatives), of saving and restoring the FMU state, and the
-//! memory one instance holds. `cargo bench --bench contact`.
+//! friction law and with input derivatives), of the full 12 × 26 Jacobian of the segment
+//! wrenches (fmi2GetDirectionalDerivative, next to the step it is compared with), of saving and
+//! restoring the FMU state, and the memory one instance holds. `cargo bench --bench contact`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
@@ -152,6 +153,77 @@ fn step_through_the_c_abi(c: &mut Criterion) {
     }
 }
 
+/// The full Jacobian of the 12 segment-wrench outputs with respect to the 26 inputs, column by
+/// column through `fmi2GetDirectionalDerivative` (26 calls, as a master reads it), at a point
+/// that changes every iteration (so nothing is reused from the last), next to one step; and the
+/// library's `segment_wrench_jacobian` for both segments next to one evaluation.
+fn wrench_jacobian(c: &mut Criterion) {
+    for (name, normal, friction) in [("default laws", 3, 3), ("smooth laws", 4, 5)] {
+        let s = stepping(friction);
+        let vr = |n: &str| model_description::value_reference(n).unwrap();
+        assert_eq!(fmi2::fmi2Reset(s.component), Fmi2Status::Ok);
+        let laws = [vr("contact.normal_law"), vr("contact.friction_law")];
+        assert_eq!(fmi2::fmi2SetInteger(s.component, laws.as_ptr(), 2, [normal, friction].as_ptr()), Fmi2Status::Ok);
+        if normal == 4 {
+            let names = ["normal.smooth.stiffness", "normal.smooth.dissipation", "friction.smooth.static_friction", "friction.smooth.dynamic_friction", "friction.smooth.viscous_friction", "friction.smooth.transition_velocity"];
+            let refs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+            assert_eq!(fmi2::fmi2SetReal(s.component, refs.as_ptr(), refs.len(), [1e6, 2.0, 0.8, 0.8, 0.5, 0.2].as_ptr()), Fmi2Status::Ok);
+        }
+        assert_eq!(fmi2::fmi2SetupExperiment(s.component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::Ok);
+        assert_eq!(fmi2::fmi2EnterInitializationMode(s.component), Fmi2Status::Ok);
+        assert_eq!(fmi2::fmi2ExitInitializationMode(s.component), Fmi2Status::Ok);
+        let wrenches: Vec<u32> = ["hindfoot", "toes"]
+            .iter()
+            .flat_map(|seg| ["force.x", "force.y", "force.z", "moment.x", "moment.y", "moment.z"].map(|q| vr(&format!("{seg}.{q}"))))
+            .collect();
+        let mut values = s.values.clone();
+        let mut out = vec![0.0; 12];
+        let mut jacobian = vec![0.0; 12 * 26];
+        let mut k = 0u64;
+        c.bench_function(&format!("{name}: fmi2SetReal(26) + fmi2DoStep + fmi2GetReal(12 wrenches)"), |b| {
+            b.iter(|| {
+                values[0] = s.values[0] + 1e-9 * (k % 2) as f64;
+                fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), 26, values.as_ptr());
+                assert_eq!(fmi2::fmi2DoStep(s.component, k as f64 * 0.0005, 0.0005, 1), Fmi2Status::Ok);
+                k += 1;
+                fmi2::fmi2GetReal(s.component, wrenches.as_ptr(), 12, out.as_mut_ptr());
+                black_box(&out);
+            })
+        });
+        c.bench_function(&format!("{name}: fmi2SetReal(26) + 12 x 26 wrench Jacobian (26 fmi2GetDirectionalDerivative)"), |b| {
+            b.iter(|| {
+                values[0] = s.values[0] + 1e-9 * (k % 2) as f64;
+                k += 1;
+                fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), 26, values.as_ptr());
+                for (j, column) in jacobian.chunks_mut(12).enumerate() {
+                    let status = fmi2::fmi2GetDirectionalDerivative(s.component, wrenches.as_ptr(), 12, &s.inputs[j], 1, &1.0, column.as_mut_ptr());
+                    assert_eq!(status, Fmi2Status::Ok);
+                }
+                black_box(&jacobian);
+            })
+        });
+        c.bench_function(&format!("{name}: the same 26 calls at an unchanged point (partials reused)"), |b| {
+            b.iter(|| {
+                for (j, column) in jacobian.chunks_mut(12).enumerate() {
+                    fmi2::fmi2GetDirectionalDerivative(s.component, wrenches.as_ptr(), 12, &s.inputs[j], 1, &1.0, column.as_mut_ptr());
+                }
+                black_box(&jacobian);
+            })
+        });
+        fmi2::fmi2FreeInstance(s.component);
+    }
+    let (model, kinematics) = all_in_contact("opensim-moco-6");
+    c.bench_function("library: foot_jacobian (every output)", |b| b.iter(|| black_box(model.foot_jacobian(black_box(&kinematics), None))));
+    let mut result = ContactResult::default();
+    c.bench_function("library: contact evaluation, 6 spheres in contact", |b| b.iter(|| model.evaluate_into(black_box(&kinematics), &mut result)));
+    c.bench_function("library: segment_wrench_jacobian, hindfoot + toes (2 x 6x12)", |b| {
+        b.iter(|| {
+            black_box(model.segment_wrench_jacobian(footcontact::contact::Segment::Hindfoot, black_box(&kinematics.hindfoot), None));
+            black_box(model.segment_wrench_jacobian(footcontact::contact::Segment::Toes, black_box(&kinematics.toes), None));
+        })
+    });
+}
+
 /// Saving and restoring the FMU state (in memory, and as bytes).
 fn fmu_state(c: &mut Criterion) {
     let s = stepping(4);
@@ -195,7 +267,7 @@ fn report_instance_memory() {
     println!("memory held by one initialized instance: {held} bytes ({:.1} KiB); after fmi2FreeInstance: {after} bytes", held as f64 / 1024.0);
 }
 
-criterion_group!(benches, contact_evaluation, step_through_the_c_abi, fmu_state);
+criterion_group!(benches, contact_evaluation, step_through_the_c_abi, wrench_jacobian, fmu_state);
 
 fn main() {
     report_instance_memory();

@@ -323,7 +323,6 @@ fn bad_experiment_and_step_arguments_are_refused() {
     let inst = stepping(&lib, "steps");
     for (current, step, expected) in [
         (f64::NAN, 0.001, "currentCommunicationPoint = NaN"),
-        (0.201, 0.0, "communicationStepSize = 0"),
         (0.201, -0.001, "communicationStepSize = -0.001"),
         (0.201, f64::INFINITY, "communicationStepSize = inf"),
         (0.201, f64::NAN, "communicationStepSize = NaN"),
@@ -339,6 +338,39 @@ fn bad_experiment_and_step_arguments_are_refused() {
     assert_eq!(bounded.exit_initialization_mode(), OK);
     assert_refused(&bounded, bounded.do_step(0.0, 0.01, true), "past the stop time", &["fmi2DoStep", "stopTime = 0.001"]);
     assert_eq!(bounded.do_step(0.0, 0.001, true), OK);
+}
+
+/// A zero communication step (forbidden by FMI 2.0, sent by masters that propagate values that
+/// way): fmi2Warning saying so, the outputs of the current inputs at the current time, time and
+/// state not advanced; at a wrong time, or with inputs that leave the outputs undefined, fmi2Error.
+#[test]
+fn a_zero_step_evaluates_in_place_with_a_warning() {
+    let lib = library();
+    let inst = stepping(&lib, "zero step");
+    let (_, t) = inst.get_real_status(2);
+    let mut moved = trial()[760].1;
+    moved[1] -= 0.002;
+    assert_eq!(inst.set_real(&input_vrs(), &moved), OK);
+    let expected = outputs_finite(&inst).unwrap();
+    inst.clear_logs();
+    assert_eq!(inst.do_step(t, 0.0, true), WARNING, "{}", inst.log_text());
+    let logs = inst.logs();
+    assert!(
+        logs.iter().any(|r| r.status == WARNING
+            && r.category == "logStatusWarning"
+            && r.message.contains("communicationStepSize = 0")
+            && r.message.contains("not allowed by FMI 2.0")
+            && r.message.contains("time not advanced")),
+        "{logs:?}"
+    );
+    assert_eq!(inst.get_real_status(2), (OK, t), "the time stays");
+    assert_eq!(outputs_finite(&inst).unwrap(), expected, "the outputs of the current inputs");
+    inst.clear_logs();
+    assert_refused(&inst, inst.do_step(t + 0.01, 0.0, true), "zero step at a wrong time", &["fmi2DoStep", "does not match the FMU's time"]);
+    let w = vrs(&["toes.orientation.w", "toes.orientation.x", "toes.orientation.y", "toes.orientation.z"]);
+    assert_eq!(inst.set_real(&w, &[0.0; 4]), OK);
+    assert_refused(&inst, inst.do_step(t, 0.0, true), "zero step, zero quaternion", &["fmi2DoStep", "toes.orientation"]);
+    steps_on(&inst, "after zero steps");
 }
 
 #[test]

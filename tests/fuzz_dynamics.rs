@@ -1,10 +1,11 @@
 //! A randomized master for the forward-dynamics mode, at the engine (no FFI): instances of
 //! both formulations and several friction laws, driven by the bundled trial's shank with
 //! random communication steps, input slopes, output reads and derivatives, parameter changes,
-//! bad values (NaN, ±inf, 1e300, a zero quaternion, wrong times and steps) and FMU-state round
-//! trips. Properties checked on every call:
+//! bad values (NaN, ±inf, 1e300, a zero quaternion, wrong times and steps), zero steps,
+//! directional derivatives and FMU-state round trips. Properties checked on every call:
 //! - nothing panics; every value returned is finite;
-//! - a refused call changes nothing (the outputs read the same, bit for bit, as before it);
+//! - a refused call changes nothing (the outputs read the same, bit for bit, as before it), and
+//!   neither does a zero step or a directional derivative that goes through;
 //! - a state restored from bytes continues bit-identically to the instance it was saved from.
 //!
 //! `cargo test --release --test fuzz_dynamics` runs 40 instances of 400 calls (seed 1);
@@ -55,6 +56,9 @@ enum Call {
     Step(f64, f64),
     Parameter(u32, f64),
     Derivatives(Vec<u32>, Vec<i32>),
+    /// A zero communication step at `t` (evaluates in place).
+    ZeroStep(f64),
+    Directional(Vec<u32>, Vec<u32>, Vec<f64>),
 }
 
 fn apply(e: &mut Engine, call: &Call, inputs: &[u32]) -> Result<(), String> {
@@ -68,6 +72,15 @@ fn apply(e: &mut Engine, call: &Call, inputs: &[u32]) -> Result<(), String> {
             let r = e.output_derivatives(vrs, orders, &mut d);
             if r.is_ok() {
                 assert!(d.iter().all(|x| x.is_finite()), "output derivatives {d:?}");
+            }
+            r
+        }
+        Call::ZeroStep(t) => e.zero_step(*t),
+        Call::Directional(unknowns, knowns, seed) => {
+            let mut d = vec![0.0; unknowns.len()];
+            let r = e.directional_derivative(unknowns, knowns, seed, &mut d);
+            if r.is_ok() {
+                assert!(d.iter().all(|x| x.is_finite()), "directional derivatives {d:?}");
             }
             r
         }
@@ -148,6 +161,13 @@ fn random_masters_of_the_dynamics_mode() {
                     let value = if rng.random_range(0..5) == 0 { bad[rng.random_range(0..bad.len())] } else { rng.random_range(range.0..range.1) };
                     Call::Parameter(vr(name), value)
                 }
+                90..=92 => Call::ZeroStep(if rng.random_range(0..5) == 0 { t + 0.01 } else { t }),
+                93..=95 => {
+                    let unknowns: Vec<u32> = (0..4).map(|_| real_outputs[rng.random_range(0..real_outputs.len())]).collect();
+                    let knowns: Vec<u32> = (0..3).map(|_| inputs[rng.random_range(0..inputs.len())]).collect();
+                    let seed = knowns.iter().map(|_| if rng.random_range(0..20) == 0 { f64::NAN } else { rng.random_range(-1.0..1.0) }).collect();
+                    Call::Directional(unknowns, knowns, seed)
+                }
                 _ => {
                     let vrs: Vec<u32> = (0..4).map(|_| real_outputs[rng.random_range(0..real_outputs.len())]).collect();
                     let orders = vrs.iter().map(|_| if rng.random_range(0..15) == 0 { 2 } else { 1 }).collect();
@@ -161,6 +181,10 @@ fn random_masters_of_the_dynamics_mode() {
                     if let Call::Step(_, h) = call {
                         steps += 1;
                         k += (h / 0.0005).round() as usize;
+                    }
+                    if matches!(call, Call::ZeroStep(_) | Call::Directional(..)) {
+                        assert_eq!(snapshot(&mut e, &watched), before, "{}: {call:?} changed the outputs", context(n, &setup));
+                        assert_eq!(e.time(), t, "{}: {call:?} moved the time", context(n, &setup));
                     }
                 }
                 Err(message) => {

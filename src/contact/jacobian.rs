@@ -198,10 +198,16 @@ impl FrictionLaw {
                 let d_slip = -(d_magnitude_speed * outer + magnitude / v_s * (Matrix3::identity() - outer));
                 let speed = slip.norm();
                 let share = speed / v_s; // the terms are reported scaled by |v_t| / v_s
+                debug_assert!(speed.is_finite());
                 let unit = if speed > 0.0 { slip / speed } else { Vec3::zeros() };
                 let d_share = unit / v_s - slip * (speed / (v_s * speed_squared));
                 let mut out = FrictionPartials {
-                    friction: self.friction(f_n, slip),
+                    friction: FrictionForce {
+                        force: slip * (-magnitude / v_s),
+                        coulomb: terms[0].0 * share,
+                        stribeck: terms[1].0 * share,
+                        viscous: terms[2].0 * share,
+                    },
                     d_normal: -d_magnitude_normal * direction,
                     d_slip,
                     d_point: Matrix3::zeros(),
@@ -222,9 +228,11 @@ impl FrictionLaw {
                 let magnitude: f64 = terms.iter().map(|t| t.0).sum();
                 let d_magnitude_normal: f64 = terms.iter().map(|t| t.1).sum();
                 let d_magnitude_speed: f64 = terms.iter().map(|t| t.2).sum();
-                let mut out = FrictionPartials { friction: self.friction(f_n, slip), ..Default::default() };
+                let mut out = FrictionPartials::default();
                 if speed > 0.0 {
                     let unit = slip / speed;
+                    // As FrictionLaw::friction, from the same terms.
+                    out.friction = FrictionForce { force: slip * (-magnitude / speed), coulomb: terms[0].0, stribeck: terms[1].0, viscous: terms[2].0 };
                     let outer = unit * unit.transpose();
                     out.d_normal = -d_magnitude_normal * unit;
                     out.d_slip = -(d_magnitude_speed * outer + magnitude / speed * (Matrix3::identity() - outer));
@@ -316,8 +324,6 @@ impl ContactModel {
         let d_rate = -d_velocity.row(UP).clone_owned();
         let mut d_slip = d_velocity;
         d_slip.row_mut(UP).fill(0.0);
-        let mut d_point = d_arm;
-        d_point.fixed_view_mut::<3, 3>(0, 0).copy_from(&(d_arm.fixed_view::<3, 3>(0, 0) + Matrix3::identity()));
 
         let (f_n, f_d, f_r) = self.normal_law.normal_force_partials(penetration, rate, sphere.radius);
         let d_normal = f_d * d_penetration + f_r * d_rate;
@@ -327,9 +333,17 @@ impl ContactModel {
         }
         jacobian.normal_force = d_normal;
         let p = self.friction_law.friction_partials::<UP>(f_n, &point, &slip, anchor);
-        jacobian.friction = p.d_normal * d_normal + p.d_slip * d_slip + p.d_point * d_point;
+        jacobian.friction = p.d_normal * d_normal + p.d_slip * d_slip;
         for i in 0..3 {
-            jacobian.terms[i] = p.terms_d_normal[i] * d_normal + p.terms_d_slip[i].transpose() * d_slip + p.terms_d_point[i].transpose() * d_point;
+            jacobian.terms[i] = p.terms_d_normal[i] * d_normal + p.terms_d_slip[i].transpose() * d_slip;
+        }
+        if self.friction_law.is_stateful() {
+            // Only the elastic anchor depends on where the contact point is.
+            let mut d_point = d_arm;
+            let moved = d_arm.fixed_view::<3, 3>(0, 0) + Matrix3::identity();
+            d_point.fixed_view_mut::<3, 3>(0, 0).copy_from(&moved);
+            jacobian.friction += p.d_point * d_point;
+            jacobian.terms[0] += p.terms_d_point[0].transpose() * d_point;
         }
         let mut force = p.friction.force;
         force[UP] += f_n;
@@ -369,15 +383,24 @@ impl ContactModel {
     /// [`ContactModel::evaluate_stateful`] computes them, without advancing the state; `None`:
     /// as [`ContactModel::evaluate_into`]).
     pub fn foot_jacobian(&self, kinematics: &FootKinematics, state: Option<&ContactState>) -> FootJacobian {
+        let mut out = FootJacobian::default();
+        self.foot_jacobian_into(kinematics, state, &mut out);
+        out
+    }
+
+    /// [`ContactModel::foot_jacobian`] written into `out` (no copy of the large result).
+    pub fn foot_jacobian_into(&self, kinematics: &FootKinematics, state: Option<&ContactState>, out: &mut FootJacobian) {
         match self.floor.up {
-            UpAxis::Y => self.foot_jacobian_axis::<1>(kinematics, state),
-            UpAxis::Z => self.foot_jacobian_axis::<2>(kinematics, state),
+            UpAxis::Y => self.foot_jacobian_axis::<1>(kinematics, state, out),
+            UpAxis::Z => self.foot_jacobian_axis::<2>(kinematics, state, out),
         }
     }
 
-    fn foot_jacobian_axis<const UP: usize>(&self, kinematics: &FootKinematics, state: Option<&ContactState>) -> FootJacobian {
+    fn foot_jacobian_axis<const UP: usize>(&self, kinematics: &FootKinematics, state: Option<&ContactState>, out: &mut FootJacobian) {
         let rotations = [kinematics.hindfoot.orientation.to_rotation_matrix().into_inner(), kinematics.toes.orientation.to_rotation_matrix().into_inner()];
-        let mut out = FootJacobian { sphere_count: self.spheres.len().min(MAX_SPHERES), ..Default::default() };
+        out.sphere_count = self.spheres.len().min(MAX_SPHERES);
+        out.hindfoot = SMatrix::zeros();
+        out.toes = SMatrix::zeros();
         let mut wrenches = [Wrench::default(); 2];
         for (i, sphere) in self.spheres.iter().enumerate().take(MAX_SPHERES) {
             let k = (sphere.segment == Segment::Toes) as usize;
@@ -406,8 +429,7 @@ impl ContactModel {
             out.grf_force.fixed_view_mut::<3, 12>(0, 12 * k).copy_from(&d_force);
             out.grf_moment.fixed_view_mut::<3, 12>(0, 12 * k).copy_from(&d_moment);
         }
-        self.ground_reaction_jacobian(&mut out, force, moment);
-        out
+        self.ground_reaction_jacobian(out, force, moment);
     }
 
     /// COP and free moment partials (DESIGN §1.5), from those of the force and the moment.

@@ -226,6 +226,20 @@ impl Engine {
         Ok(engine)
     }
 
+    /// A communication step of size 0 (forbidden by FMI 2.0, sent by masters that propagate
+    /// values that way): the outputs are evaluated at the current time for the current inputs;
+    /// time, inputs and contact state stay where they are. `current` is checked as for a step.
+    pub fn zero_step(&mut self, current: f64) -> Result<(), EngineError> {
+        let tolerance = COMMUNICATION_POINT_TOLERANCE * self.time.abs().max(1.0);
+        if !current.is_finite() || (current - self.time).abs() > tolerance {
+            return Err(EngineError::new(format!(
+                "currentCommunicationPoint = {current} does not match the FMU's time {} (the previous point plus its step)",
+                self.time
+            )));
+        }
+        self.result().map(|_| ())
+    }
+
     pub fn time(&self) -> f64 {
         self.time
     }

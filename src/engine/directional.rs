@@ -20,7 +20,7 @@ use nalgebra::{Matrix3, SMatrix};
 
 use model_description::{Causality, Key, Segment, VariableType};
 
-use crate::contact::jacobian::{spread, FootJacobian, Row12, Row24};
+use crate::contact::jacobian::{FootJacobian, Row12};
 use crate::contact::{ContactModel, ContactState, FootKinematics};
 use crate::dynamics::FootOutputs;
 
@@ -69,32 +69,59 @@ fn quaternion_map(q: [f64; 4]) -> SMatrix<f64, 3, 4> {
 }
 
 impl JacobianCache {
-    /// The row of output `key` over the 24 segment coordinates; None: derivative 0.
-    fn row(&self, key: Key) -> Option<Row24> {
+    /// The row of output `key` over the 24 segment coordinates; None: derivative 0. (Copied
+    /// element by element: nalgebra's `into_owned` of a view goes through an iterator.)
+    fn row(&self, key: Key) -> Option<[f64; 24]> {
         let j = &self.jacobian;
-        let sphere = |i: usize, pick: &dyn Fn(&crate::contact::SphereJacobian) -> Row12| (i < j.sphere_count).then(|| j.sphere_row(i, &pick(&j.spheres[i])));
+        let mut out = [0.0; 24];
+        let mut from = |m: &dyn Fn(usize) -> f64, offset: usize, count: usize| {
+            for c in 0..count {
+                out[offset + c] = m(c);
+            }
+        };
+        let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
         let segment_block = |s: Segment| if s == Segment::Hindfoot { &j.hindfoot } else { &j.toes };
-        Some(match key {
-            Key::GrfForce(a) => j.grf_force.row(a.index()).into_owned(),
-            Key::GrfMoment(a) => j.grf_moment.row(a.index()).into_owned(),
-            Key::GrfCop(a) => j.cop.row(a.index()).into_owned(),
-            Key::GrfFreeMoment => j.free_moment,
-            Key::SegmentForce(s, a) => spread(s, &segment_block(s).row(a.index()).into_owned()),
-            Key::SegmentMoment(s, a) => spread(s, &segment_block(s).row(3 + a.index()).into_owned()),
-            Key::SpherePenetration(i) => return sphere(i, &|s| s.penetration),
-            Key::SpherePenetrationRate(i) => return sphere(i, &|s| s.penetration_rate),
-            Key::SphereNormalForce(i) => return sphere(i, &|s| s.normal_force),
-            Key::SphereFriction(i, a) => return sphere(i, &|s| s.friction.row(a.index()).into_owned()),
-            Key::SphereFrictionCoulomb(i) => return sphere(i, &|s| s.terms[0]),
-            Key::SphereFrictionStribeck(i) => return sphere(i, &|s| s.terms[1]),
-            Key::SphereFrictionViscous(i) => return sphere(i, &|s| s.terms[2]),
+        match key {
+            Key::GrfForce(a) => from(&|c| j.grf_force[(a.index(), c)], 0, 24),
+            Key::GrfMoment(a) => from(&|c| j.grf_moment[(a.index(), c)], 0, 24),
+            Key::GrfCop(a) => from(&|c| j.cop[(a.index(), c)], 0, 24),
+            Key::GrfFreeMoment => from(&|c| j.free_moment[c], 0, 24),
+            Key::SegmentForce(s, a) => from(&|c| segment_block(s)[(a.index(), c)], offset(s), 12),
+            Key::SegmentMoment(s, a) => from(&|c| segment_block(s)[(3 + a.index(), c)], offset(s), 12),
+            Key::SpherePenetration(i)
+            | Key::SpherePenetrationRate(i)
+            | Key::SphereNormalForce(i)
+            | Key::SphereFriction(i, _)
+            | Key::SphereFrictionCoulomb(i)
+            | Key::SphereFrictionStribeck(i)
+            | Key::SphereFrictionViscous(i) => {
+                if i >= j.sphere_count {
+                    return None;
+                }
+                let s = &j.spheres[i];
+                let row: &Row12 = match key {
+                    Key::SpherePenetration(_) => &s.penetration,
+                    Key::SpherePenetrationRate(_) => &s.penetration_rate,
+                    Key::SphereNormalForce(_) => &s.normal_force,
+                    Key::SphereFrictionCoulomb(_) => &s.terms[0],
+                    Key::SphereFrictionStribeck(_) => &s.terms[1],
+                    Key::SphereFrictionViscous(_) => &s.terms[2],
+                    Key::SphereFriction(_, a) => {
+                        from(&|c| s.friction[(a.index(), c)], offset(j.segments[i]), 12);
+                        return Some(out);
+                    }
+                    _ => return None,
+                };
+                from(&|c| row[c], offset(j.segments[i]), 12);
+            }
             _ => return None,
-        })
+        }
+        Some(out)
     }
 
     /// ∂output/∂input for `row` and contact input `input` (0..26, the table's order: per
     /// segment position, orientation w..z, velocity, angular velocity).
-    fn entry(&self, row: &Row24, input: usize) -> f64 {
+    fn entry(&self, row: &[f64; 24], input: usize) -> f64 {
         let (segment, local) = (input / 13, input % 13);
         let c = 12 * segment;
         match local {
@@ -175,14 +202,25 @@ impl Engine {
     /// or contact state changed since.
     fn contact_jacobian(&mut self) -> Result<&JacobianCache, EngineError> {
         let model = self.model.as_ref().expect("built by result");
-        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[i]));
-        let state = model.friction_law.is_stateful().then_some(self.contact_state);
-        let fresh = self.jacobian_cache.as_ref().is_some_and(|c| c.inputs == raw && c.state == state && &c.model == model);
+        let vrs = &inputs().vrs;
+        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
+        let stateful = model.friction_law.is_stateful();
+        let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
+            c.inputs == raw && c.state.as_ref() == stateful.then_some(&self.contact_state) && &c.model == model
+        });
         if !fresh {
+            let state = stateful.then_some(self.contact_state);
             let kinematics: FootKinematics = self.foot_kinematics()?;
-            let quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
-            let jacobian = model.foot_jacobian(&kinematics, state.as_ref());
-            self.jacobian_cache = Some(Box::new(JacobianCache { inputs: raw, state, model: model.clone(), jacobian, quaternion }));
+            let model = self.model.as_ref().expect("built by result");
+            // Reused in place: the partials of 16 spheres are ~25 KB.
+            let cache = self.jacobian_cache.get_or_insert_with(|| {
+                Box::new(JacobianCache { inputs: raw, state, model: model.clone(), jacobian: FootJacobian::default(), quaternion: [SMatrix::zeros(); 2] })
+            });
+            cache.inputs = raw;
+            cache.state = state;
+            cache.model.clone_from(model);
+            cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
+            model.foot_jacobian_into(&kinematics, state.as_ref(), &mut cache.jacobian);
         }
         Ok(self.jacobian_cache.as_ref().expect("set above"))
     }
@@ -227,5 +265,62 @@ impl Engine {
                 }
             })
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model_description::{output_depends_on_input, variables};
+
+    fn vr(name: &str) -> u32 {
+        model_description::value_reference(name).unwrap()
+    }
+
+    /// The dynamics mode (both formulations) a few steps in: no derivative outside the declared
+    /// dependencies, and the declared ones that carry load are there.
+    #[test]
+    fn dynamics_mode_derivatives_stay_inside_the_declared_dependencies() {
+        for formulation in [1, 2] {
+            let mut e = Engine::new();
+            e.set_integers(&[vr("mode"), vr("dynamics.formulation")], &[2, formulation]).unwrap();
+            e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
+            e.setup_experiment(0.0, Some(1.0)).unwrap();
+            e.exit_initialization().unwrap();
+            for k in 0..20 {
+                e.set_reals(&[vr("knee.position.x")], &[0.2 * 0.002 * k as f64]).unwrap();
+                e.do_step(0.002 * k as f64, 0.002).unwrap();
+            }
+            let outputs: Vec<_> = variables().iter().filter(|v| v.causality == Causality::Output && v.var_type == VariableType::Real).collect();
+            let unknowns: Vec<u32> = outputs.iter().map(|v| v.value_reference).collect();
+            let mut column = vec![0.0; unknowns.len()];
+            for input in variables().iter().filter(|v| v.causality == Causality::Input) {
+                e.directional_derivative(&unknowns, &[input.value_reference], &[1.0], &mut column).unwrap();
+                for (o, d) in outputs.iter().zip(&column) {
+                    if !output_depends_on_input(o.key, input.key) {
+                        // The natural coordinates recompute the MTP angle from the re-attached
+                        // bodies: rounding (~1e-16 / 2e-6) is all that may show.
+                        assert!(d.abs() < 1e-9, "formulation {formulation}: d {} / d {} = {d} but not declared", o.name, input.name);
+                    }
+                }
+            }
+            let mut d = [0.0];
+            e.directional_derivative(&[vr("grf.force.y")], &[vr("knee.position.y")], &[1.0], &mut d).unwrap();
+            assert!(d[0] < -1e3, "the hindfoot presses into the floor as the knee comes down: {}", d[0]);
+        }
+    }
+
+    #[test]
+    fn the_quaternion_map_rotates_about_the_ground_axes() {
+        // A change along q itself does nothing; along (0, u) ⊗ q it rotates by 2u.
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 0.9);
+        let raw = [q.w, q.i, q.j, q.k].map(|x| 1.7 * x); // not normalised
+        let g = quaternion_map(raw);
+        let radial = nalgebra::Vector4::new(raw[0], raw[1], raw[2], raw[3]);
+        assert!((g * radial).norm() < 1e-14);
+        let u = nalgebra::Vector3::new(0.01, -0.02, 0.005);
+        let dq = nalgebra::Quaternion::from_imag(u) * q.into_inner() * 1.7;
+        let dtheta = g * nalgebra::Vector4::new(dq.w, dq.i, dq.j, dq.k);
+        assert!((dtheta - 2.0 * u).norm() < 1e-14, "{dtheta}");
     }
 }

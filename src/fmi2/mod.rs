@@ -524,6 +524,15 @@ pub extern "C" fn fmi2DoStep(
 ) -> Fmi2Status {
     let describe = || format!("fmi2DoStep(currentCommunicationPoint = {current_communication_point}, communicationStepSize = {communication_step_size})");
     guarded_call(c, "fmi2DoStep", STEP_COMPLETE, describe, |comp| {
+        if communication_step_size == 0.0 {
+            // FMI 2.0 requires a step > 0; some masters send 0 to propagate values.
+            comp.engine.zero_step(current_communication_point).map_err(|e| e.message)?;
+            let message = format!(
+                "fmi2DoStep: communicationStepSize = 0 is not allowed by FMI 2.0; the outputs were evaluated at t = {current_communication_point} for the current inputs, time not advanced"
+            );
+            comp.log(Fmi2Status::Warning, component::LOG_STATUS_WARNING, &message);
+            return Ok(Fmi2Status::Warning);
+        }
         comp.engine
             .do_step(current_communication_point, communication_step_size)
             .map_err(|e| e.message)?;

@@ -89,5 +89,6 @@ pub fn trial() -> &'static [(f64, [f64; 26])] {
 }
 
 pub const OK: i32 = 0;
+pub const WARNING: i32 = 1;
 pub const DISCARD: i32 = 2;
 pub const ERROR: i32 = 3;

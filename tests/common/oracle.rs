@@ -591,6 +591,7 @@ impl Model {
         const OK: i32 = status::OK;
         const ERROR: i32 = status::ERROR;
         const DISCARD: i32 = status::DISCARD;
+        const WARNING: i32 = status::WARNING;
         let f = call.function();
         if !allowed(f, self.state) {
             return ERROR;
@@ -744,6 +745,13 @@ impl Model {
                             && o as u32 <= CO_SIMULATION.max_output_derivative_order
                     }),
             ),
+            Call::DoStep { current, step } if *step == 0.0 => {
+                // Beyond the standard (which requires a step > 0): the outputs are evaluated at
+                // the current point, time stays, and the FMU says so with fmi2Warning.
+                let tolerance = COMMUNICATION_POINT_TOLERANCE * self.time.abs().max(1.0);
+                let good = current.is_finite() && (current - self.time).abs() <= tolerance && self.outputs_defined();
+                if good { WARNING } else { ERROR }
+            }
             Call::DoStep { current, step } => {
                 let tolerance = COMMUNICATION_POINT_TOLERANCE * self.time.abs().max(1.0);
                 let good = current.is_finite()
@@ -877,6 +885,11 @@ pub fn check(inst: &Instance, slots: &mut Slots, model: &mut Model, call: &Call)
         }
     } else if !errors.is_empty() {
         return Err(format!("{}: status {} but errors were logged: {errors:?}", context(), status::name(out.status)));
+    }
+    if out.status == status::WARNING
+        && !logs.iter().any(|r| r.status == status::WARNING && r.category == "logStatusWarning" && r.message.starts_with(c_name(call.function())))
+    {
+        return Err(format!("{}: fmi2Warning without a logged warning naming the function: {logs:?}", context()));
     }
     model.check_values(call, &out).map_err(|e| format!("{}: {e}", context()))?;
     Ok(out)
