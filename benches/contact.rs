@@ -202,6 +202,29 @@ fn wrench_jacobian(c: &mut Criterion) {
                 black_box(&jacobian);
             })
         });
+        c.bench_function(&format!("{name}: fmi2SetReal(26) + one fmi2GetDirectionalDerivative (every partial computed)"), |b| {
+            b.iter(|| {
+                values[0] = s.values[0] + 1e-9 * (k % 2) as f64;
+                k += 1;
+                fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), 26, values.as_ptr());
+                fmi2::fmi2GetDirectionalDerivative(s.component, wrenches.as_ptr(), 12, &s.inputs[0], 1, &1.0, jacobian.as_mut_ptr());
+                black_box(&jacobian);
+            })
+        });
+        // A segment's wrench does not depend on the other segment's inputs (ModelStructure): one
+        // seed on hindfoot input i and toes input i gives column i of both blocks.
+        let pairs: Vec<[u32; 2]> = (0..13).map(|i| [s.inputs[i], s.inputs[13 + i]]).collect();
+        c.bench_function(&format!("{name}: fmi2SetReal(26) + 12 x 26 wrench Jacobian (13 paired-seed calls)"), |b| {
+            b.iter(|| {
+                values[0] = s.values[0] + 1e-9 * (k % 2) as f64;
+                k += 1;
+                fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), 26, values.as_ptr());
+                for (pair, column) in pairs.iter().zip(jacobian.chunks_mut(12)) {
+                    fmi2::fmi2GetDirectionalDerivative(s.component, wrenches.as_ptr(), 12, pair.as_ptr(), 2, [1.0, 1.0].as_ptr(), column.as_mut_ptr());
+                }
+                black_box(&jacobian);
+            })
+        });
         c.bench_function(&format!("{name}: the same 26 calls at an unchanged point (partials reused)"), |b| {
             b.iter(|| {
                 for (j, column) in jacobian.chunks_mut(12).enumerate() {
