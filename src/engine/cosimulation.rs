@@ -86,6 +86,8 @@ pub struct Engine {
     // --- end issue 3
     /// The contact mode's partials at the point they were computed for (directional derivatives).
     pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
+    /// Counts the evaluations of `result` for new inputs or parameters (what the cache is keyed on).
+    pub(super) evaluations: u64,
 }
 
 impl Default for Engine {
@@ -187,6 +189,7 @@ impl Engine {
             dynamics_outputs: None,
             outputs_integrated: false,
             jacobian_cache: None,
+            evaluations: 0,
         }
     }
 
@@ -514,6 +517,7 @@ impl Engine {
             return Ok(&self.dynamics_outputs.as_ref().expect("computed with the result").contact);
         }
         if !self.result_is_current {
+            self.evaluations += 1;
             self.contact_model()?;
             let model = self.model.as_ref().expect("built above");
             let mut result = std::mem::take(&mut self.result);

@@ -21,7 +21,7 @@ use nalgebra::{Matrix3, SMatrix};
 use model_description::{Causality, Key, Segment, VariableType};
 
 use crate::contact::jacobian::{FootJacobian, Row12};
-use crate::contact::{ContactModel, ContactState, FootKinematics};
+use crate::contact::{ContactState, FootKinematics};
 use crate::dynamics::FootOutputs;
 
 use super::cosimulation::{input_index, inputs, Engine, INPUT_COUNT};
@@ -36,12 +36,14 @@ const CONTACT_INPUTS: usize = 26;
 /// Half-width of the dynamics mode's central difference, in the seed's largest component.
 pub const DYNAMICS_DIFFERENCE_STEP: f64 = 1e-6;
 
-/// The contact partials and the point they hold for.
+/// The contact partials and the point they hold for: the evaluation of the result (a new one
+/// for every change of inputs or parameters through the setters), the inputs (a step moves them
+/// along their slopes without one) and, for the stateful law, the contact state.
 #[derive(Debug, Clone)]
 pub struct JacobianCache {
+    evaluation: u64,
     inputs: [f64; CONTACT_INPUTS],
     state: Option<ContactState>,
-    model: ContactModel,
     jacobian: FootJacobian,
     /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
     quaternion: [SMatrix<f64, 3, 4>; 2],
@@ -206,19 +208,20 @@ impl Engine {
         let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
         let stateful = model.friction_law.is_stateful();
         let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
-            c.inputs == raw && c.state.as_ref() == stateful.then_some(&self.contact_state) && &c.model == model
+            c.evaluation == self.evaluations && c.inputs == raw && c.state.as_ref() == stateful.then_some(&self.contact_state)
         });
         if !fresh {
             let state = stateful.then_some(self.contact_state);
             let kinematics: FootKinematics = self.foot_kinematics()?;
             let model = self.model.as_ref().expect("built by result");
             // Reused in place: the partials of 16 spheres are ~25 KB.
+            let evaluation = self.evaluations;
             let cache = self.jacobian_cache.get_or_insert_with(|| {
-                Box::new(JacobianCache { inputs: raw, state, model: model.clone(), jacobian: FootJacobian::default(), quaternion: [SMatrix::zeros(); 2] })
+                Box::new(JacobianCache { evaluation, inputs: raw, state, jacobian: FootJacobian::default(), quaternion: [SMatrix::zeros(); 2] })
             });
+            cache.evaluation = evaluation;
             cache.inputs = raw;
             cache.state = state;
-            cache.model.clone_from(model);
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
             model.foot_jacobian_into(&kinematics, state.as_ref(), &mut cache.jacobian);
         }
@@ -307,6 +310,39 @@ mod tests {
             let mut d = [0.0];
             e.directional_derivative(&[vr("grf.force.y")], &[vr("knee.position.y")], &[1.0], &mut d).unwrap();
             assert!(d[0] < -1e3, "the hindfoot presses into the floor as the knee comes down: {}", d[0]);
+        }
+    }
+
+    /// The reused partials follow every change: a tunable parameter, inputs moved by a step
+    /// along their slopes, and the friction state of the stateful law.
+    #[test]
+    fn reused_partials_follow_parameters_steps_and_state() {
+        for law in [3, 4] {
+            let mut e = Engine::new();
+            e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
+            e.setup_experiment(0.0, None).unwrap();
+            e.exit_initialization().unwrap();
+            let (y, vx) = (vr("hindfoot.position.y"), vr("hindfoot.velocity.x"));
+            e.set_reals(&[y, vr("toes.position.y"), vx], &[-0.01, 0.0, 0.05]).unwrap();
+            let column = |e: &mut Engine| {
+                let unknowns = [vr("hindfoot.force.x"), vr("hindfoot.force.y"), vr("grf.cop.x")];
+                let mut d = [0.0; 3];
+                e.directional_derivative(&unknowns, &[y], &[1.0], &mut d).unwrap();
+                let fresh = Engine::restored(e.store.clone(), e.phase, e.contact_state, e.input_slopes, e.step_mean, e.time, e.stop_time, None).unwrap();
+                let mut reference = [0.0; 3];
+                let mut fresh = fresh;
+                fresh.directional_derivative(&unknowns, &[y], &[1.0], &mut reference).unwrap();
+                assert_eq!(d, reference, "law {law}: the reused partials are those of a fresh instance");
+                d
+            };
+            let first = column(&mut e);
+            e.set_reals(&[vr("floor.height")], &[0.003]).unwrap();
+            assert_ne!(column(&mut e), first);
+            e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
+            e.do_step(0.0, 0.001).unwrap();
+            column(&mut e);
+            e.do_step(0.001, 0.001).unwrap();
+            column(&mut e);
         }
     }
 
