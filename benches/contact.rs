@@ -202,7 +202,7 @@ fn wrench_jacobian(c: &mut Criterion) {
                 black_box(&jacobian);
             })
         });
-        c.bench_function(&format!("{name}: fmi2SetReal(26) + one fmi2GetDirectionalDerivative (every partial computed)"), |b| {
+        c.bench_function(&format!("{name}: fmi2SetReal(26) + one fmi2GetDirectionalDerivative (the wrench partials computed)"), |b| {
             b.iter(|| {
                 values[0] = s.values[0] + 1e-9 * (k % 2) as f64;
                 k += 1;

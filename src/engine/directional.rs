@@ -8,7 +8,9 @@
 //! through the normalisation: with q̂ = (w, u) = q/|q|, a change Δq rotates the segment by
 //! δθ = (2/|q|) [−u | w I + [u]×] Δq about the ground axes (the radial part of Δq does nothing).
 //! The partials are computed once per point and reused while inputs, parameters and contact
-//! state stay the same, so a master reading the Jacobian column by column pays for it once.
+//! state stay the same, so a master reading the Jacobian column by column pays for it once; a
+//! request for segment wrenches alone (what interface-Jacobian coupling reads) computes only the
+//! segment Jacobians, the per-sphere and ground-reaction partials when first asked for.
 //! Step-averaged outputs are constant between communication points: derivative 0 (before the
 //! first step they read the current values, and take their derivatives); the dynamics mode's
 //! outputs read 0 in this mode: derivative 0.
@@ -47,6 +49,22 @@ pub struct JacobianCache {
     jacobian: FootJacobian,
     /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
     quaternion: [SMatrix<f64, 3, 4>; 2],
+    /// The segment wrenches' rows over the 26 raw inputs (what coupling masters read most),
+    /// hindfoot force x, y, z, moment x, y, z, then the toes'.
+    wrenches: [[f64; CONTACT_INPUTS]; 12],
+    /// `jacobian` holds this point's partials of every output (computed when first asked for:
+    /// the wrenches alone come from the cheaper segment Jacobians).
+    full: bool,
+}
+
+/// The row of a segment-wrench output in [`JacobianCache::wrenches`].
+fn wrench_index(key: Key) -> Option<usize> {
+    let segment = |s: Segment| if s == Segment::Hindfoot { 0 } else { 6 };
+    match key {
+        Key::SegmentForce(s, a) => Some(segment(s) + a.index()),
+        Key::SegmentMoment(s, a) => Some(segment(s) + 3 + a.index()),
+        _ => None,
+    }
 }
 
 /// The instantaneous output a step-averaged one reads before the first step.
@@ -175,13 +193,22 @@ impl Engine {
             self.dynamics_directional(unknowns, &known_inputs, seed)?
         } else {
             let stepped = self.step_mean.is_some();
-            let cache = self.contact_jacobian()?;
+            let need_full = unknowns.iter().any(|&vr| wrench_index(instantaneous(variable(vr).expect("checked above").key)).is_none());
+            let cache = self.contact_jacobian(need_full)?;
             unknowns
                 .iter()
                 .map(|&vr| {
                     let v = variable(vr).expect("checked above");
-                    match cache.row(instantaneous(v.key)) {
-                        Some(row) if !(stepped && is_step_mean(v.key)) => known_inputs
+                    let key = instantaneous(v.key);
+                    if stepped && is_step_mean(v.key) {
+                        return 0.0;
+                    }
+                    if let Some(w) = wrench_index(key) {
+                        let row = &cache.wrenches[w];
+                        return known_inputs.iter().zip(seed).filter(|(&i, _)| i < CONTACT_INPUTS).map(|(&i, &dv)| row[i] * dv).sum();
+                    }
+                    match cache.row(key) {
+                        Some(row) => known_inputs
                             .iter()
                             .zip(seed)
                             .filter(|(&i, _)| i < CONTACT_INPUTS)
@@ -201,8 +228,8 @@ impl Engine {
     }
 
     /// The contact partials at the current point, computed again only when inputs, parameters
-    /// or contact state changed since.
-    fn contact_jacobian(&mut self) -> Result<&JacobianCache, EngineError> {
+    /// or contact state changed since; those of every output only when `full` is asked for.
+    fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
         let model = self.model.as_ref().expect("built by result");
         let vrs = &inputs().vrs;
         let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
@@ -210,22 +237,47 @@ impl Engine {
         let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
             c.evaluation == self.evaluations && c.inputs == raw && c.state.as_ref() == stateful.then_some(&self.contact_state)
         });
+        if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
+            return Ok(self.jacobian_cache.as_ref().expect("fresh"));
+        }
+        let state = stateful.then_some(self.contact_state);
+        let kinematics: FootKinematics = self.foot_kinematics()?;
+        let model = self.model.as_ref().expect("built by result");
+        let evaluation = self.evaluations;
+        // Reused in place: the partials of 16 spheres are ~25 KB.
+        let cache = self.jacobian_cache.get_or_insert_with(|| {
+            Box::new(JacobianCache {
+                evaluation,
+                inputs: raw,
+                state,
+                jacobian: FootJacobian::default(),
+                quaternion: [SMatrix::zeros(); 2],
+                wrenches: [[0.0; CONTACT_INPUTS]; 12],
+                full: false,
+            })
+        });
         if !fresh {
-            let state = stateful.then_some(self.contact_state);
-            let kinematics: FootKinematics = self.foot_kinematics()?;
-            let model = self.model.as_ref().expect("built by result");
-            // Reused in place: the partials of 16 spheres are ~25 KB.
-            let evaluation = self.evaluations;
-            let cache = self.jacobian_cache.get_or_insert_with(|| {
-                Box::new(JacobianCache { evaluation, inputs: raw, state, jacobian: FootJacobian::default(), quaternion: [SMatrix::zeros(); 2] })
-            });
             cache.evaluation = evaluation;
             cache.inputs = raw;
             cache.state = state;
+            cache.full = false;
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
-            model.foot_jacobian_into(&kinematics, state.as_ref(), &mut cache.jacobian);
+            for (k, segment) in Segment::ALL.into_iter().enumerate() {
+                let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state.as_ref());
+                for r in 0..6 {
+                    let mut row = [0.0; 24];
+                    for c in 0..12 {
+                        row[12 * k + c] = block[(r, c)];
+                    }
+                    cache.wrenches[6 * k + r] = std::array::from_fn(|i| cache.entry(&row, i));
+                }
+            }
         }
-        Ok(self.jacobian_cache.as_ref().expect("set above"))
+        if full && !cache.full {
+            model.foot_jacobian_into(&kinematics, state.as_ref(), &mut cache.jacobian);
+            cache.full = true;
+        }
+        Ok(cache)
     }
 
     /// The dynamics mode: central differences of the re-attached outputs along the seed.
@@ -333,6 +385,13 @@ mod tests {
                 let mut fresh = fresh;
                 fresh.directional_derivative(&unknowns, &[y], &[1.0], &mut reference).unwrap();
                 assert_eq!(d, reference, "law {law}: the reused partials are those of a fresh instance");
+                // The wrenches alone come from the segment Jacobians: the same numbers.
+                let mut alone = [0.0; 2];
+                let mut fresh = Engine::restored(e.store.clone(), e.phase, e.contact_state, e.input_slopes, e.step_mean, e.time, e.stop_time, None).unwrap();
+                fresh.directional_derivative(&unknowns[..2], &[y], &[1.0], &mut alone).unwrap();
+                for (a, b) in alone.iter().zip(&d) {
+                    assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "law {law}: wrench alone {a} vs with the rest {b}");
+                }
                 d
             };
             let first = column(&mut e);
