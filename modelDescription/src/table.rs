@@ -162,6 +162,16 @@ pub enum Key {
     FootSide,
     ParametersFile,
 
+    // OpenSim's SmoothSphereHalfSpaceForce (contact.normal_law / friction_law = smooth)
+    SmoothStiffness,
+    SmoothDissipation,
+    SmoothConstantContactForce,
+    SmoothHertzSmoothing,
+    SmoothHuntCrossleySmoothing,
+    SmoothStaticFriction,
+    SmoothDynamicFriction,
+    SmoothViscousFriction,
+    SmoothTransitionVelocity,
     /// `coupling.mobility[i,j]`, 0-based, i <= j: the host's interface mobility (see
     /// [`MOBILITY_SIZE`]).
     CouplingMobility(usize, usize),
@@ -264,6 +274,50 @@ pub enum DynamicsKey {
     FrictionDissipated,
     MtpDissipated,
     Steps,
+}
+
+/// The segment whose kinematics a contact-mode input is part of; None for other variables.
+pub fn input_segment(key: Key) -> Option<Segment> {
+    match key {
+        Key::Position(s, _) | Key::Orientation(s, _) | Key::Velocity(s, _) | Key::AngularVelocity(s, _) => Some(s),
+        _ => None,
+    }
+}
+
+/// Whether output `output` can change, at the same instant, when input `input` is set: the
+/// structure behind `ModelStructure`'s dependencies and the directional derivatives. The union
+/// over both modes (`mode` is a parameter): in the contact mode the contact outputs follow the
+/// segment inputs (a segment's wrench its own segment's, the rest both); in the dynamics mode
+/// they and the chain's outputs follow the driving inputs, except the MTP state (angle, speed,
+/// and the spring-damper's moment and energy, which the re-attached chain keeps) and what
+/// accumulates over steps (dissipated energies, step count). Step-averaged outputs are constant
+/// between communication points but read the current values before the first step, so they
+/// follow their instantaneous counterparts.
+pub fn output_depends_on_input(output: Key, input: Key) -> bool {
+    let drive = matches!(input, Key::Dynamics(_));
+    match output {
+        Key::SegmentForce(s, _) | Key::SegmentMoment(s, _) | Key::MeanSegmentForce(s, _) | Key::MeanSegmentMoment(s, _) => {
+            drive || input_segment(input) == Some(s)
+        }
+        Key::Dynamics(
+            DynamicsKey::MtpAngle
+            | DynamicsKey::MtpSpeed
+            | DynamicsKey::MtpMoment
+            | DynamicsKey::SpringEnergy
+            | DynamicsKey::ContactDissipated
+            | DynamicsKey::FrictionDissipated
+            | DynamicsKey::MtpDissipated
+            | DynamicsKey::Steps,
+        ) => false,
+        Key::Dynamics(_) => drive,
+        _ => drive || input_segment(input).is_some(),
+    }
+}
+
+/// Whether parameter `parameter` can change the outputs at initialization (the Knowns of
+/// `ModelStructure/InitialUnknowns`): all but the step controls, which act only inside steps.
+pub fn parameter_affects_initial_outputs(parameter: Key) -> bool {
+    !matches!(parameter, Key::MaxSubstep | Key::Dynamics(DynamicsKey::MaxStep | DynamicsKey::Tolerance))
 }
 
 pub const MODE: Enumeration = Enumeration {
@@ -428,6 +482,7 @@ pub const NORMAL_LAW: Enumeration = Enumeration {
         (1, "hunt_crossley", "Hunt-Crossley: K d^m + chi d^m d_dot (foot-model paper)"),
         (2, "linear_spring", "Linear spring, nonlinear damping: k d + chi d^p d_dot (friction study, Eq. 1)"),
         (3, "opensim_hertz", "OpenSim/Simbody HuntCrossleyForce: (sqrt(2)/3) E sqrt(R) d^1.5 (1 + 1.5 c d_dot)"),
+        (4, "smooth", "OpenSim/Simbody SmoothSphereHalfSpaceForce: Hertz on sqrt(d^2 + eps) and Hunt-Crossley, each switched by a tanh (smooth everywhere, acts slightly before contact)"),
     ],
 };
 
@@ -439,6 +494,7 @@ pub const FRICTION_LAW: Enumeration = Enumeration {
         (2, "stribeck", "Coulomb + Stribeck break-away + viscous, linear below the threshold velocity (friction study, Eq. 2)"),
         (3, "opensim", "OpenSim/Simbody (Hollars) static, dynamic and viscous friction"),
         (4, "elastic_anchor", "Elastic anchor: damped tangential spring to an anchor on the floor that slides beyond mu_s f_n with mu_k f_n (stateful, no creep)"),
+        (5, "smooth", "OpenSim/Simbody SmoothSphereHalfSpaceForce friction: the Hollars law on the slip speed sqrt(v^2 + eps)"),
     ],
 };
 
@@ -789,7 +845,7 @@ fn build() -> Vec<Variable> {
         let n = i + 1;
         b.output(format!("sphere[{n}].penetration"), Key::SpherePenetration(i), Some("m"), format!("Penetration of sphere {n} into the floor (negative: clearance)")).display_unit = Some("mm");
         b.output(format!("sphere[{n}].penetration_rate"), Key::SpherePenetrationRate(i), Some("m/s"), format!("Penetration rate of sphere {n}"));
-        b.output(format!("sphere[{n}].normal_force"), Key::SphereNormalForce(i), Some("N"), format!("Normal force of sphere {n} (>= 0)"));
+        b.output(format!("sphere[{n}].normal_force"), Key::SphereNormalForce(i), Some("N"), format!("Normal force of sphere {n} (>= 0; the smooth law pulls slightly during fast withdrawal, as OpenSim)"));
         for a in Axis::ALL {
             b.output(format!("sphere[{n}].friction.{}", a.name()), Key::SphereFriction(i, a), Some("N"), format!("Friction force of sphere {n} on the foot, ground axes, {} component", a.name()));
         }
@@ -933,6 +989,17 @@ fn build() -> Vec<Variable> {
     );
     // --- end issue 5
 
+    // OpenSim's SmoothSphereHalfSpaceForce, with OpenSim's names and OpenSim 4.6's defaults
+    // (Moco's example3DWalking sets stiffness 1e6, dissipation 2, friction 0.8/0.8/0.5, 0.2).
+    b.real_parameter("normal.smooth.stiffness", Key::SmoothStiffness, Tunable, 1.0, Some("Pa"), Some(0.0), Some(1e12), "SmoothSphereHalfSpaceForce stiffness: plane-strain modulus E (OpenSim default 1; Moco example: 1e6)");
+    b.real_parameter("normal.smooth.dissipation", Key::SmoothDissipation, Tunable, 0.0, Some("s/m"), Some(0.0), Some(1e4), "SmoothSphereHalfSpaceForce dissipation c (OpenSim default 0; Moco example: 2)");
+    b.real_parameter("normal.smooth.constant_contact_force", Key::SmoothConstantContactForce, Tunable, 1e-5, None, Some(0.0), Some(1.0), "SmoothSphereHalfSpaceForce constant_contact_force eps, added to d^2 (m^2) in the Hertz force and to v^2 (m^2/s^2) in the friction's slip speed, as OpenSim does (default 1e-5); must be > 0");
+    b.real_parameter("normal.smooth.hertz_smoothing", Key::SmoothHertzSmoothing, Tunable, 300.0, Some("1/m"), Some(0.0), Some(1e8), "SmoothSphereHalfSpaceForce hertz_smoothing b_d: the Hertz force is blended by (1 + tanh(b_d d))/2 (default 300); must be > 0");
+    b.real_parameter("normal.smooth.hunt_crossley_smoothing", Key::SmoothHuntCrossleySmoothing, Tunable, 50.0, Some("s/m"), Some(0.0), Some(1e8), "SmoothSphereHalfSpaceForce hunt_crossley_smoothing b_v: the damped force is blended by (1 + tanh(b_v (d_dot + 2/(3c))))/2 (default 50); must be > 0");
+    b.real_parameter("friction.smooth.static_friction", Key::SmoothStaticFriction, Tunable, 0.0, Some("1"), Some(0.0), Some(10.0), "SmoothSphereHalfSpaceForce static_friction mu_s (OpenSim default 0; Moco example: 0.8)");
+    b.real_parameter("friction.smooth.dynamic_friction", Key::SmoothDynamicFriction, Tunable, 0.0, Some("1"), Some(0.0), Some(10.0), "SmoothSphereHalfSpaceForce dynamic_friction mu_d (OpenSim default 0; Moco example: 0.8)");
+    b.real_parameter("friction.smooth.viscous_friction", Key::SmoothViscousFriction, Tunable, 0.0, Some("s/m"), Some(0.0), Some(1e4), "SmoothSphereHalfSpaceForce viscous_friction mu_v (OpenSim default 0; Moco example: 0.5)");
+    b.real_parameter("friction.smooth.transition_velocity", Key::SmoothTransitionVelocity, Tunable, 0.01, Some("m/s"), Some(1e-9), Some(10.0), "SmoothSphereHalfSpaceForce transition_velocity v_t0 (OpenSim default 0.01; Moco example: 0.2)");
     // Interface mobility of the host (mobility coupling), upper triangle.
     for i in 0..MOBILITY_SIZE {
         for j in i..MOBILITY_SIZE {

@@ -62,7 +62,7 @@ pub struct Engine {
     pub(super) phase: SetPhase,
     /// Built from the parameters when first needed and at `exit_initialization`; rebuilt when a
     /// tunable parameter changes.
-    model: Option<ContactModel>,
+    pub(super) model: Option<ContactModel>,
     /// The contact state at the current communication point, committed by `do_step`.
     pub(super) contact_state: ContactState,
     /// du/dt of the Real inputs, in [`inputs()`] order (0: held).
@@ -87,6 +87,10 @@ pub struct Engine {
     /// inputs set since): what a saved state must reproduce.
     pub(super) outputs_integrated: bool,
     // --- end issue 3
+    /// The contact mode's partials at the point they were computed for (directional derivatives).
+    pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
+    /// Counts the evaluations of `result` for new inputs or parameters (what the cache is keyed on).
+    pub(super) evaluations: u64,
 }
 
 impl Default for Engine {
@@ -102,12 +106,12 @@ pub const INPUT_COUNT: usize = 41;
 
 /// The value references of the inputs, segment by segment (position, orientation w..z,
 /// velocity, angular velocity), and the input index of every value reference.
-struct Inputs {
-    vrs: [u32; INPUT_COUNT],
+pub(super) struct Inputs {
+    pub(super) vrs: [u32; INPUT_COUNT],
     index_of: Vec<Option<usize>>,
 }
 
-fn inputs() -> &'static Inputs {
+pub(super) fn inputs() -> &'static Inputs {
     static INPUTS: OnceLock<Inputs> = OnceLock::new();
     INPUTS.get_or_init(|| {
         let mut keys = Vec::new();
@@ -141,7 +145,7 @@ fn inputs() -> &'static Inputs {
     })
 }
 
-fn input_index(vr: u32) -> Option<usize> {
+pub(super) fn input_index(vr: u32) -> Option<usize> {
     inputs().index_of.get(vr as usize).copied().flatten()
 }
 
@@ -188,6 +192,8 @@ impl Engine {
             dynamics: None,
             dynamics_outputs: None,
             outputs_integrated: false,
+            jacobian_cache: None,
+            evaluations: 0,
         }
     }
 
@@ -226,6 +232,20 @@ impl Engine {
             engine.outputs_integrated = true;
         }
         Ok(engine)
+    }
+
+    /// A communication step of size 0 (forbidden by FMI 2.0, sent by masters that propagate
+    /// values that way): the outputs are evaluated at the current time for the current inputs;
+    /// time, inputs and contact state stay where they are. `current` is checked as for a step.
+    pub fn zero_step(&mut self, current: f64) -> Result<(), EngineError> {
+        let tolerance = COMMUNICATION_POINT_TOLERANCE * self.time.abs().max(1.0);
+        if !current.is_finite() || (current - self.time).abs() > tolerance {
+            return Err(EngineError::new(format!(
+                "currentCommunicationPoint = {current} does not match the FMU's time {} (the previous point plus its step)",
+                self.time
+            )));
+        }
+        self.result().map(|_| ())
     }
 
     pub fn time(&self) -> f64 {
@@ -505,6 +525,7 @@ impl Engine {
             return Ok(&self.dynamics_outputs.as_ref().expect("computed with the result").contact);
         }
         if !self.result_is_current {
+            self.evaluations += 1;
             self.contact_model()?;
             let model = self.model.as_ref().expect("built above");
             let mut result = std::mem::take(&mut self.result);
@@ -517,7 +538,7 @@ impl Engine {
     }
 
     /// Inputs far outside a foot's range overflow the force laws: refused, never ±inf or NaN out.
-    fn check_finite(&self, result: &ContactResult) -> Result<(), EngineError> {
+    pub(super) fn check_finite(&self, result: &ContactResult) -> Result<(), EngineError> {
         let Some((name, value)) = non_finite_output(result) else { return Ok(()) };
         let (input, x) = self.largest_input();
         Err(EngineError::new(format!(
@@ -535,7 +556,7 @@ impl Engine {
     }
 
     /// As [`Engine::check_finite`] for everything the dynamics mode outputs.
-    fn check_dynamics_finite(&self, outputs: &FootOutputs) -> Result<(), EngineError> {
+    pub(super) fn check_dynamics_finite(&self, outputs: &FootOutputs) -> Result<(), EngineError> {
         self.check_finite(&outputs.contact)?;
         let Some((name, value)) = non_finite_dynamics_output(outputs) else { return Ok(()) };
         let (input, x) = self.largest_input();

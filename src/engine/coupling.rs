@@ -334,30 +334,14 @@ impl CoupledStep<'_> {
     }
 }
 
-/// ∂(segment wrenches)/∂(pose) and ∂/∂(twist) at `kinematics` (interface order), by central
-/// differences of the contact model.
+/// ∂(segment wrenches)/∂(pose) and ∂/∂(twist) at `kinematics` (interface order), from the
+/// contact model's analytic partials (each segment's wrench depends on its own segment only).
 pub fn contact_slopes(model: &ContactModel, kinematics: &FootKinematics, state: Option<&ContactState>) -> (InterfaceMatrix, InterfaceMatrix) {
-    const DELTA: f64 = 1e-7;
     let (mut stiffness, mut damping) = (InterfaceMatrix::zeros(), InterfaceMatrix::zeros());
     for (s, segment) in Segment::ALL.into_iter().enumerate() {
-        let at = kinematics.segment(segment);
-        for c in 0..12 {
-            let perturbed = |e: f64| {
-                let mut k = *at;
-                match c / 3 {
-                    0 => k.position[c % 3] += e,
-                    1 => k.orientation = Quaternion::from_scaled_axis(Vec3::ith(c % 3, e)) * k.orientation,
-                    2 => k.velocity[c % 3] += e,
-                    _ => k.angular_velocity[c % 3] += e,
-                }
-                k
-            };
-            let (plus, minus) = (model.segment_wrench(segment, &perturbed(DELTA), state), model.segment_wrench(segment, &perturbed(-DELTA), state));
-            let column = |w: &crate::contact::Wrench| SVector::<f64, 6>::from_iterator(w.force.iter().chain(w.moment.iter()).copied());
-            let slope = (column(&plus) - column(&minus)) / (2.0 * DELTA);
-            let target = if c < 6 { &mut stiffness } else { &mut damping };
-            target.fixed_view_mut::<6, 1>(6 * s, 6 * s + c % 6).copy_from(&slope);
-        }
+        let (_, partials) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state);
+        stiffness.fixed_view_mut::<6, 6>(6 * s, 6 * s).copy_from(&partials.fixed_columns::<6>(0));
+        damping.fixed_view_mut::<6, 6>(6 * s, 6 * s).copy_from(&partials.fixed_columns::<6>(6));
     }
     (stiffness, damping)
 }

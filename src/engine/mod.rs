@@ -4,6 +4,7 @@
 
 mod cosimulation;
 pub mod coupling;
+mod directional;
 // --- issue 3: forward dynamics
 mod dynamics_mode;
 // --- end issue 3

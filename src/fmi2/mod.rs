@@ -459,21 +459,24 @@ pub extern "C" fn fmi2DeSerializeFMUstate(c: Fmi2Component, bytes: *const Fmi2By
     })
 }
 
-fn not_offered(c: Fmi2Component, function: &'static str, capability: &'static str) -> Fmi2Status {
-    guarded(c, function, ANY_BUT_FATAL, |_| Err(format!("not supported by this FMU ({capability})")))
-}
-
 #[no_mangle]
 pub extern "C" fn fmi2GetDirectionalDerivative(
     c: Fmi2Component,
-    _unknown: *const Fmi2ValueReference,
-    _n_unknown: usize,
-    _known: *const Fmi2ValueReference,
-    _n_known: usize,
-    _dv_known: *const Fmi2Real,
-    _dv_unknown: *mut Fmi2Real,
+    unknown: *const Fmi2ValueReference,
+    n_unknown: usize,
+    known: *const Fmi2ValueReference,
+    n_known: usize,
+    dv_known: *const Fmi2Real,
+    dv_unknown: *mut Fmi2Real,
 ) -> Fmi2Status {
-    not_offered(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative = false")
+    guarded(c, "fmi2GetDirectionalDerivative", GETTABLE, |comp| {
+        let unknowns = input_slice(unknown, n_unknown, "vUnknown_ref")?;
+        let knowns = input_slice(known, n_known, "vKnown_ref")?;
+        let seed = input_slice(dv_known, n_known, "dvKnown")?;
+        let values = output_slice(dv_unknown, n_unknown, "dvUnknown")?;
+        comp.engine.directional_derivative(unknowns, knowns, seed, values).map_err(|e| e.message)?;
+        Ok(Fmi2Status::Ok)
+    })
 }
 
 // ---------------------------------------------------------------- co-simulation
@@ -521,6 +524,15 @@ pub extern "C" fn fmi2DoStep(
 ) -> Fmi2Status {
     let describe = || format!("fmi2DoStep(currentCommunicationPoint = {current_communication_point}, communicationStepSize = {communication_step_size})");
     guarded_call(c, "fmi2DoStep", STEP_COMPLETE, describe, |comp| {
+        if communication_step_size == 0.0 {
+            // FMI 2.0 requires a step > 0; some masters send 0 to propagate values.
+            comp.engine.zero_step(current_communication_point).map_err(|e| e.message)?;
+            let message = format!(
+                "fmi2DoStep: communicationStepSize = 0 is not allowed by FMI 2.0; the outputs were evaluated at t = {current_communication_point} for the current inputs, time not advanced"
+            );
+            comp.log(Fmi2Status::Warning, component::LOG_STATUS_WARNING, &message);
+            return Ok(Fmi2Status::Warning);
+        }
         comp.engine
             .do_step(current_communication_point, communication_step_size)
             .map_err(|e| e.message)?;

@@ -103,5 +103,6 @@ pub const WINDOWS_SYSTEM_DLLS: [&str; 7] = [
 ];
 
 pub const OK: i32 = 0;
+pub const WARNING: i32 = 1;
 pub const DISCARD: i32 = 2;
 pub const ERROR: i32 = 3;

@@ -1,0 +1,421 @@
+//! Directional derivatives of the outputs with respect to the inputs at the current point
+//! (`fmi2GetDirectionalDerivative`, FMI 2.0 Co-Simulation: Δunknowns = J · Δknowns, with the
+//! knowns inputs and the unknowns Real outputs).
+//!
+//! **Contact mode**: analytic, from [`ContactModel::foot_jacobian`] (every per-sphere result, the
+//! segment wrenches, GRF, COP, free moment; from the committed contact state, as the outputs).
+//! The orientation inputs are raw quaternion components normalised on input, so their columns go
+//! through the normalisation: with q̂ = (w, u) = q/|q|, a change Δq rotates the segment by
+//! δθ = (2/|q|) [−u | w I + [u]×] Δq about the ground axes (the radial part of Δq does nothing).
+//! The partials are computed once per point and reused while inputs, parameters and contact
+//! state stay the same, so a master reading the Jacobian column by column pays for it once; a
+//! request for segment wrenches alone (what interface-Jacobian coupling reads) computes only the
+//! segment Jacobians, the per-sphere and ground-reaction partials when first asked for.
+//! Step-averaged outputs are constant between communication points: derivative 0 (before the
+//! first step they read the current values, and take their derivatives); the dynamics mode's
+//! outputs read 0 in this mode: derivative 0.
+//!
+//! **Dynamics mode**: the outputs depend on the driving inputs through the re-attached chain;
+//! there the derivative is the central difference of the outputs along the seed (±1e-6 in its
+//! largest component), not analytic.
+use nalgebra::{Matrix3, SMatrix};
+
+use model_description::{Causality, Key, Segment, VariableType};
+
+use crate::contact::jacobian::{FootJacobian, Row12};
+use crate::contact::{ContactState, FootKinematics};
+use crate::dynamics::FootOutputs;
+
+use super::cosimulation::{input_index, inputs, Engine, INPUT_COUNT};
+use super::dynamics_mode::{drive_sample, output_real as dynamics_output, DRIVE_INPUTS};
+use super::outputs::{is_step_mean, output_real};
+use super::variables::variable;
+use super::EngineError;
+
+/// Inputs of the contact mode: 13 per segment.
+const CONTACT_INPUTS: usize = 26;
+
+/// Half-width of the dynamics mode's central difference, in the seed's largest component.
+pub const DYNAMICS_DIFFERENCE_STEP: f64 = 1e-6;
+
+/// The contact partials and the point they hold for: the evaluation of the result (a new one
+/// for every change of inputs or parameters through the setters), the inputs (a step moves them
+/// along their slopes without one) and, for the stateful law, the contact state.
+#[derive(Debug, Clone)]
+pub struct JacobianCache {
+    evaluation: u64,
+    inputs: [f64; CONTACT_INPUTS],
+    state: Option<ContactState>,
+    jacobian: FootJacobian,
+    /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
+    quaternion: [SMatrix<f64, 3, 4>; 2],
+    /// The segment wrenches' rows over the 26 raw inputs (what coupling masters read most),
+    /// hindfoot force x, y, z, moment x, y, z, then the toes'.
+    wrenches: [[f64; CONTACT_INPUTS]; 12],
+    /// `jacobian` holds this point's partials of every output (computed when first asked for:
+    /// the wrenches alone come from the cheaper segment Jacobians).
+    full: bool,
+}
+
+/// The row of a segment-wrench output in [`JacobianCache::wrenches`].
+fn wrench_index(key: Key) -> Option<usize> {
+    let segment = |s: Segment| if s == Segment::Hindfoot { 0 } else { 6 };
+    match key {
+        Key::SegmentForce(s, a) => Some(segment(s) + a.index()),
+        Key::SegmentMoment(s, a) => Some(segment(s) + 3 + a.index()),
+        _ => None,
+    }
+}
+
+/// The instantaneous output a step-averaged one reads before the first step.
+fn instantaneous(key: Key) -> Key {
+    match key {
+        Key::MeanGrfForce(a) => Key::GrfForce(a),
+        Key::MeanGrfMoment(a) => Key::GrfMoment(a),
+        Key::MeanSegmentForce(s, a) => Key::SegmentForce(s, a),
+        Key::MeanSegmentMoment(s, a) => Key::SegmentMoment(s, a),
+        other => other,
+    }
+}
+
+/// ∂δθ/∂q for the raw quaternion `q` (w, x, y, z), see the module documentation.
+fn quaternion_map(q: [f64; 4]) -> SMatrix<f64, 3, 4> {
+    let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let (w, u) = (q[0] / norm, nalgebra::Vector3::new(q[1], q[2], q[3]) / norm);
+    let mut g = SMatrix::<f64, 3, 4>::zeros();
+    g.fixed_view_mut::<3, 1>(0, 0).copy_from(&(-u));
+    g.fixed_view_mut::<3, 3>(0, 1).copy_from(&(Matrix3::identity() * w + u.cross_matrix()));
+    g * (2.0 / norm)
+}
+
+impl JacobianCache {
+    /// The row of output `key` over the 24 segment coordinates; None: derivative 0. (Copied
+    /// element by element: nalgebra's `into_owned` of a view goes through an iterator.)
+    fn row(&self, key: Key) -> Option<[f64; 24]> {
+        let j = &self.jacobian;
+        let mut out = [0.0; 24];
+        let mut from = |m: &dyn Fn(usize) -> f64, offset: usize, count: usize| {
+            for c in 0..count {
+                out[offset + c] = m(c);
+            }
+        };
+        let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
+        let segment_block = |s: Segment| if s == Segment::Hindfoot { &j.hindfoot } else { &j.toes };
+        match key {
+            Key::GrfForce(a) => from(&|c| j.grf_force[(a.index(), c)], 0, 24),
+            Key::GrfMoment(a) => from(&|c| j.grf_moment[(a.index(), c)], 0, 24),
+            Key::GrfCop(a) => from(&|c| j.cop[(a.index(), c)], 0, 24),
+            Key::GrfFreeMoment => from(&|c| j.free_moment[c], 0, 24),
+            Key::SegmentForce(s, a) => from(&|c| segment_block(s)[(a.index(), c)], offset(s), 12),
+            Key::SegmentMoment(s, a) => from(&|c| segment_block(s)[(3 + a.index(), c)], offset(s), 12),
+            Key::SpherePenetration(i)
+            | Key::SpherePenetrationRate(i)
+            | Key::SphereNormalForce(i)
+            | Key::SphereFriction(i, _)
+            | Key::SphereFrictionCoulomb(i)
+            | Key::SphereFrictionStribeck(i)
+            | Key::SphereFrictionViscous(i) => {
+                if i >= j.sphere_count {
+                    return None;
+                }
+                let s = &j.spheres[i];
+                let row: &Row12 = match key {
+                    Key::SpherePenetration(_) => &s.penetration,
+                    Key::SpherePenetrationRate(_) => &s.penetration_rate,
+                    Key::SphereNormalForce(_) => &s.normal_force,
+                    Key::SphereFrictionCoulomb(_) => &s.terms[0],
+                    Key::SphereFrictionStribeck(_) => &s.terms[1],
+                    Key::SphereFrictionViscous(_) => &s.terms[2],
+                    Key::SphereFriction(_, a) => {
+                        from(&|c| s.friction[(a.index(), c)], offset(j.segments[i]), 12);
+                        return Some(out);
+                    }
+                    _ => return None,
+                };
+                from(&|c| row[c], offset(j.segments[i]), 12);
+            }
+            _ => return None,
+        }
+        Some(out)
+    }
+
+    /// ∂output/∂input for `row` and contact input `input` (0..26, the table's order: per
+    /// segment position, orientation w..z, velocity, angular velocity).
+    fn entry(&self, row: &[f64; 24], input: usize) -> f64 {
+        let (segment, local) = (input / 13, input % 13);
+        let c = 12 * segment;
+        match local {
+            0..=2 => row[c + local],
+            3..=6 => (0..3).map(|k| row[c + 3 + k] * self.quaternion[segment][(k, local - 3)]).sum(),
+            7..=9 => row[c + 6 + local - 7],
+            _ => row[c + 9 + local - 10],
+        }
+    }
+}
+
+impl Engine {
+    /// Δunknowns = (∂unknowns/∂knowns) · Δknowns at the current point: `unknowns` Real outputs,
+    /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
+    /// written) for anything else, a non-finite seed, or where the outputs are undefined.
+    pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
+        if knowns.len() != seed.len() || unknowns.len() != values.len() {
+            return Err(EngineError::new(format!(
+                "{} knowns with {} seed values, {} unknowns with {} result values",
+                knowns.len(),
+                seed.len(),
+                unknowns.len(),
+                values.len()
+            )));
+        }
+        for &vr in unknowns {
+            let v = variable(vr)?;
+            if v.causality != Causality::Output || v.var_type != VariableType::Real {
+                return Err(EngineError::new(format!("{} (value reference {vr}) is not a Real output: no directional derivative", v.name)));
+            }
+        }
+        let mut known_inputs = Vec::with_capacity(knowns.len());
+        for (&vr, &dv) in knowns.iter().zip(seed) {
+            let v = variable(vr)?;
+            let Some(index) = input_index(vr) else {
+                return Err(EngineError::new(format!(
+                    "{} (value reference {vr}) is not an input: in Co-Simulation the directional derivatives are taken with respect to inputs",
+                    v.name
+                )));
+            };
+            if !dv.is_finite() {
+                return Err(EngineError::new(format!("the seed of {} is {dv}: a finite number is required", v.name)));
+            }
+            known_inputs.push(index);
+        }
+        // No derivative where the outputs themselves are undefined (a zero quaternion, an overflow).
+        self.result()?;
+        let derivatives = if self.dynamics.is_some() {
+            self.dynamics_directional(unknowns, &known_inputs, seed)?
+        } else {
+            let stepped = self.step_mean.is_some();
+            let need_full = unknowns.iter().any(|&vr| wrench_index(instantaneous(variable(vr).expect("checked above").key)).is_none());
+            let cache = self.contact_jacobian(need_full)?;
+            unknowns
+                .iter()
+                .map(|&vr| {
+                    let v = variable(vr).expect("checked above");
+                    let key = instantaneous(v.key);
+                    if stepped && is_step_mean(v.key) {
+                        return 0.0;
+                    }
+                    if let Some(w) = wrench_index(key) {
+                        let row = &cache.wrenches[w];
+                        return known_inputs.iter().zip(seed).filter(|(&i, _)| i < CONTACT_INPUTS).map(|(&i, &dv)| row[i] * dv).sum();
+                    }
+                    match cache.row(key) {
+                        Some(row) => known_inputs
+                            .iter()
+                            .zip(seed)
+                            .filter(|(&i, _)| i < CONTACT_INPUTS)
+                            .map(|(&i, &dv)| cache.entry(&row, i) * dv)
+                            .sum(),
+                        _ => 0.0,
+                    }
+                })
+                .collect::<Vec<f64>>()
+        };
+        if let Some((k, d)) = derivatives.iter().enumerate().find(|(_, d)| !d.is_finite()) {
+            let name = &variable(unknowns[k])?.name;
+            return Err(EngineError::new(format!("the directional derivative of {name} overflows ({d}) for these inputs and seed")));
+        }
+        values.copy_from_slice(&derivatives);
+        Ok(())
+    }
+
+    /// The contact partials at the current point, computed again only when inputs, parameters
+    /// or contact state changed since; those of every output only when `full` is asked for.
+    fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
+        let model = self.model.as_ref().expect("built by result");
+        let vrs = &inputs().vrs;
+        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
+        let stateful = model.friction_law.is_stateful();
+        let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
+            c.evaluation == self.evaluations && c.inputs == raw && c.state.as_ref() == stateful.then_some(&self.contact_state)
+        });
+        if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
+            return Ok(self.jacobian_cache.as_ref().expect("fresh"));
+        }
+        let state = stateful.then_some(self.contact_state);
+        let kinematics: FootKinematics = self.foot_kinematics()?;
+        let model = self.model.as_ref().expect("built by result");
+        let evaluation = self.evaluations;
+        // Reused in place: the partials of 16 spheres are ~25 KB.
+        let cache = self.jacobian_cache.get_or_insert_with(|| {
+            Box::new(JacobianCache {
+                evaluation,
+                inputs: raw,
+                state,
+                jacobian: FootJacobian::default(),
+                quaternion: [SMatrix::zeros(); 2],
+                wrenches: [[0.0; CONTACT_INPUTS]; 12],
+                full: false,
+            })
+        });
+        if !fresh {
+            cache.evaluation = evaluation;
+            cache.inputs = raw;
+            cache.state = state;
+            cache.full = false;
+            cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
+            for (k, segment) in Segment::ALL.into_iter().enumerate() {
+                let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state.as_ref());
+                for r in 0..6 {
+                    let mut row = [0.0; 24];
+                    for c in 0..12 {
+                        row[12 * k + c] = block[(r, c)];
+                    }
+                    cache.wrenches[6 * k + r] = std::array::from_fn(|i| cache.entry(&row, i));
+                }
+            }
+        }
+        if full && !cache.full {
+            model.foot_jacobian_into(&kinematics, state.as_ref(), &mut cache.jacobian);
+            cache.full = true;
+        }
+        Ok(cache)
+    }
+
+    /// The dynamics mode: central differences of the re-attached outputs along the seed.
+    fn dynamics_directional(&self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64]) -> Result<Vec<f64>, EngineError> {
+        let first = INPUT_COUNT - DRIVE_INPUTS;
+        let mut direction = [0.0; DRIVE_INPUTS];
+        for (&i, &dv) in known_inputs.iter().zip(seed) {
+            if i >= first {
+                direction[i - first] += dv;
+            }
+        }
+        let largest = direction.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+        if largest == 0.0 {
+            return Ok(vec![0.0; unknowns.len()]);
+        }
+        let h = DYNAMICS_DIFFERENCE_STEP / largest;
+        let dynamics = self.dynamics.as_ref().expect("dynamics mode");
+        let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
+        let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.input_slopes[first + i]);
+        let at = |sign: f64| -> Result<FootOutputs, EngineError> {
+            let moved = std::array::from_fn(|i| values[i] + sign * h * direction[i]);
+            let outputs = dynamics.outputs_for(&drive_sample(&moved, &slopes)?)?;
+            self.check_dynamics_finite(&outputs)?;
+            Ok(outputs)
+        };
+        let (ahead, behind) = (at(1.0)?, at(-1.0)?);
+        let stepped = self.step_mean.is_some();
+        Ok(unknowns
+            .iter()
+            .map(|&vr| {
+                let v = variable(vr).expect("checked above");
+                let value = |o: &FootOutputs| match instantaneous(v.key) {
+                    Key::Dynamics(key) => dynamics_output(key, o),
+                    key => output_real(key, &o.contact),
+                };
+                if stepped && is_step_mean(v.key) {
+                    0.0
+                } else {
+                    (value(&ahead) - value(&behind)) / (2.0 * h)
+                }
+            })
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model_description::{output_depends_on_input, variables};
+
+    fn vr(name: &str) -> u32 {
+        model_description::value_reference(name).unwrap()
+    }
+
+    /// The dynamics mode (both formulations) a few steps in: no derivative outside the declared
+    /// dependencies, and the declared ones that carry load are there.
+    #[test]
+    fn dynamics_mode_derivatives_stay_inside_the_declared_dependencies() {
+        for formulation in [1, 2] {
+            let mut e = Engine::new();
+            e.set_integers(&[vr("mode"), vr("dynamics.formulation")], &[2, formulation]).unwrap();
+            e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
+            e.setup_experiment(0.0, Some(1.0)).unwrap();
+            e.exit_initialization().unwrap();
+            for k in 0..20 {
+                e.set_reals(&[vr("knee.position.x")], &[0.2 * 0.002 * k as f64]).unwrap();
+                e.do_step(0.002 * k as f64, 0.002).unwrap();
+            }
+            let outputs: Vec<_> = variables().iter().filter(|v| v.causality == Causality::Output && v.var_type == VariableType::Real).collect();
+            let unknowns: Vec<u32> = outputs.iter().map(|v| v.value_reference).collect();
+            let mut column = vec![0.0; unknowns.len()];
+            for input in variables().iter().filter(|v| v.causality == Causality::Input) {
+                e.directional_derivative(&unknowns, &[input.value_reference], &[1.0], &mut column).unwrap();
+                for (o, d) in outputs.iter().zip(&column) {
+                    if !output_depends_on_input(o.key, input.key) {
+                        // The natural coordinates recompute the MTP angle from the re-attached
+                        // bodies: rounding (~1e-16 / 2e-6) is all that may show.
+                        assert!(d.abs() < 1e-9, "formulation {formulation}: d {} / d {} = {d} but not declared", o.name, input.name);
+                    }
+                }
+            }
+            let mut d = [0.0];
+            e.directional_derivative(&[vr("grf.force.y")], &[vr("knee.position.y")], &[1.0], &mut d).unwrap();
+            assert!(d[0] < -1e3, "the hindfoot presses into the floor as the knee comes down: {}", d[0]);
+        }
+    }
+
+    /// The reused partials follow every change: a tunable parameter, inputs moved by a step
+    /// along their slopes, and the friction state of the stateful law.
+    #[test]
+    fn reused_partials_follow_parameters_steps_and_state() {
+        for law in [3, 4] {
+            let mut e = Engine::new();
+            e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
+            e.setup_experiment(0.0, None).unwrap();
+            e.exit_initialization().unwrap();
+            let (y, vx) = (vr("hindfoot.position.y"), vr("hindfoot.velocity.x"));
+            e.set_reals(&[y, vr("toes.position.y"), vx], &[-0.01, 0.0, 0.05]).unwrap();
+            let column = |e: &mut Engine| {
+                let unknowns = [vr("hindfoot.force.x"), vr("hindfoot.force.y"), vr("grf.cop.x")];
+                let mut d = [0.0; 3];
+                e.directional_derivative(&unknowns, &[y], &[1.0], &mut d).unwrap();
+                let fresh = Engine::restored(e.store.clone(), e.phase, e.contact_state, e.input_slopes, e.step_mean, e.coupling_history, e.time, e.stop_time, None).unwrap();
+                let mut reference = [0.0; 3];
+                let mut fresh = fresh;
+                fresh.directional_derivative(&unknowns, &[y], &[1.0], &mut reference).unwrap();
+                assert_eq!(d, reference, "law {law}: the reused partials are those of a fresh instance");
+                // The wrenches alone come from the segment Jacobians: the same numbers.
+                let mut alone = [0.0; 2];
+                let mut fresh = Engine::restored(e.store.clone(), e.phase, e.contact_state, e.input_slopes, e.step_mean, e.coupling_history, e.time, e.stop_time, None).unwrap();
+                fresh.directional_derivative(&unknowns[..2], &[y], &[1.0], &mut alone).unwrap();
+                for (a, b) in alone.iter().zip(&d) {
+                    assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "law {law}: wrench alone {a} vs with the rest {b}");
+                }
+                d
+            };
+            let first = column(&mut e);
+            e.set_reals(&[vr("floor.height")], &[0.003]).unwrap();
+            assert_ne!(column(&mut e), first);
+            e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
+            e.do_step(0.0, 0.001).unwrap();
+            column(&mut e);
+            e.do_step(0.001, 0.001).unwrap();
+            column(&mut e);
+        }
+    }
+
+    #[test]
+    fn the_quaternion_map_rotates_about_the_ground_axes() {
+        // A change along q itself does nothing; along (0, u) ⊗ q it rotates by 2u.
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 0.9);
+        let raw = [q.w, q.i, q.j, q.k].map(|x| 1.7 * x); // not normalised
+        let g = quaternion_map(raw);
+        let radial = nalgebra::Vector4::new(raw[0], raw[1], raw[2], raw[3]);
+        assert!((g * radial).norm() < 1e-14);
+        let u = nalgebra::Vector3::new(0.01, -0.02, 0.005);
+        let dq = nalgebra::Quaternion::from_imag(u) * q.into_inner() * 1.7;
+        let dtheta = g * nalgebra::Vector4::new(dq.w, dq.i, dq.j, dq.k);
+        assert!((dtheta - 2.0 * u).norm() < 1e-14, "{dtheta}");
+    }
+}
