@@ -73,6 +73,8 @@ pub struct Engine {
     pub(super) step_mean: Option<Wrenches>,
     /// What the mobility coupling needs of the last step (contact mode); None before the first.
     pub(super) coupling_history: Option<CouplingHistory>,
+    /// What the last `do_step` did not fully resolve (it went through): for `fmi2Warning`.
+    step_warning: Option<String>,
     contact_events: Vec<ContactEvent>,
     pub(super) time: f64,
     pub(super) stop_time: Option<f64>,
@@ -185,6 +187,7 @@ impl Engine {
             result_is_current: false,
             step_mean: None,
             coupling_history: None,
+            step_warning: None,
             contact_events: Vec::new(),
             time: 0.0,
             stop_time: None,
@@ -250,6 +253,12 @@ impl Engine {
 
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// What the last `do_step` went through with but did not fully resolve (reported as
+    /// `fmi2Warning`); None after a step that did.
+    pub fn step_warning(&self) -> Option<&str> {
+        self.step_warning.as_deref()
     }
 
     /// Past `exit_initialization`: fixed parameters are locked.
@@ -708,6 +717,7 @@ impl Engine {
     /// Time is the master's point plus the step, so it never accumulates rounding. A step that
     /// fails changes nothing.
     pub fn do_step(&mut self, current: f64, step: f64) -> Result<(), EngineError> {
+        self.step_warning = None;
         if !current.is_finite() {
             return Err(EngineError::new(format!("currentCommunicationPoint = {current} is not a finite number")));
         }
@@ -740,18 +750,19 @@ impl Engine {
         let mut events = std::mem::take(&mut self.contact_events);
         let mut result = std::mem::take(&mut self.result);
         let outcome = match &mobility {
-            None => self.integrate(current, step, None, &mut result, &mut events),
+            None => self.integrate(current, step, None, &mut result, &mut events).map(|(state, mean)| (state, mean, None)),
             Some(mobility) => self.coupled_integrate(mobility, &start, current, step, &mut result, &mut events),
         };
         self.result = result;
         self.contact_events = events;
-        let (state, mean) = match outcome {
+        let (state, mean, warning) = match outcome {
             Ok(x) => x,
             Err(e) => {
                 self.contact_events.clear();
                 return Err(e);
             }
         };
+        self.step_warning = warning;
         self.contact_state = state;
         self.step_mean = Some(mean);
         self.coupling_history = Some(CouplingHistory::new(&start, step, segment_wrenches(&mean)));
@@ -782,7 +793,7 @@ impl Engine {
         step: f64,
         result: &mut ContactResult,
         events: &mut Vec<ContactEvent>,
-    ) -> Result<(ContactState, Wrenches), EngineError> {
+    ) -> Result<(ContactState, Wrenches, Option<String>), EngineError> {
         let model = self.model.as_ref().expect("built by do_step");
         let state = model.friction_law.is_stateful().then_some(&self.contact_state);
         let (reference, observed) = match self.coupling_history.filter(|h| h.continued_by(start)) {
@@ -806,8 +817,14 @@ impl Engine {
         };
         let problem = CoupledStep { mobility, reference, observed, step };
         let mut contact = StepAlongMotion { engine: self, current, step, result, events, last: None };
-        problem.solve(&mut contact)?;
-        Ok(contact.last.expect("the coupling integrates the step at least once"))
+        let unresolved = problem.solve(&mut contact)?;
+        let (state, mean) = contact.last.expect("the coupling integrates the step at least once");
+        let warning = unresolved.map(|off| {
+            format!(
+                "the mobility coupling found no step-mean wrench fully consistent with the host's predicted motion over the step from t = {current} by {step} (the best is off by {off:.3e} N or N.m); the step holds that one: shorter communication steps resolve it"
+            )
+        });
+        Ok((state, mean, warning))
     }
 
     /// The bookkeeping of a step that went through: the inputs take their end-of-step values

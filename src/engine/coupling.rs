@@ -44,7 +44,9 @@
 //! friction), not an undamped spring at ω h > 1. Moving the held poses along their velocity
 //! inputs as well makes the stiffness implicit too (an undamped spring then rings at its true
 //! amplitude), but was dropped for now: its fixed point is much harder to find at 10 ms (the
-//! stability test's standing foot and heel-to-toe roll fail to converge). So was holding the
+//! stability test's standing foot and heel-to-toe roll fail to converge; with the best iterate
+//! held where the fixed point is not resolved, the full-body loop then runs at 10 ms, but the
+//! rigid-foot host's roll chatters). So was holding the
 //! end-of-step wrench instead of the step mean (implicit Euler instead of the trapezoidal rule,
 //! which does not ring): the rigid-foot host then fails to converge at 10 ms as well.
 //!
@@ -259,9 +261,12 @@ impl CoupledStep<'_> {
     }
 
     /// Solves for F̄ by Newton's method, its matrix corrected by Broyden's update after every
-    /// iteration (the slopes are estimates where contacts come or go within the step). On
-    /// success the contact's last pass is the solution's (Φ equal to F̄ within the tolerance).
-    pub fn solve(&self, contact: &mut impl CoupledContact) -> Result<(), EngineError> {
+    /// iteration (the slopes are estimates where contacts come or go within the step). The
+    /// contact's last pass is then the solution's (Φ equal to F̄ within the tolerance): `None`;
+    /// or, where no iterate gets there, the best one's: `Some(largest residual component)`, for
+    /// the caller to report (a master that cannot retry the step is better served by the best
+    /// consistent wrench found than by a refused step).
+    pub fn solve(&self, contact: &mut impl CoupledContact) -> Result<Option<f64>, EngineError> {
         let size = |r: &InterfaceVector, f: &InterfaceVector| r.amax() / f.amax().max(1.0);
         let mut mean = self.reference;
         let mut alpha = self.alpha(&mean);
@@ -279,7 +284,7 @@ impl CoupledStep<'_> {
         for _ in 0..MAX_ITERATIONS {
             let error = size(&residual, &mean);
             if error <= FIXED_POINT_TOLERANCE {
-                return Ok(());
+                return Ok(None);
             }
             let Some(update) = newton.lu().solve(&residual) else {
                 return Err(EngineError::new("the mobility coupling's Newton matrix I - (h^2/6 K + h/2 D) W is singular: check coupling.mobility"));
@@ -327,10 +332,9 @@ impl CoupledStep<'_> {
                 None => break,
             }
         }
-        Err(EngineError::new(format!(
-            "the mobility coupling found no step-mean wrench consistent with the host's motion (off by {:.3e} N or N.m after {MAX_ITERATIONS} iterations at most): the inputs and coupling.mobility do not describe a host that moves smoothly over a step this long; use a shorter communication step",
-            residual.amax()
-        )))
+        // `mean` is the best iterate (only descents are accepted): make it the last pass.
+        contact.pass(&alpha)?;
+        Ok(Some(residual.amax()))
     }
 }
 

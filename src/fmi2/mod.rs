@@ -539,6 +539,10 @@ pub extern "C" fn fmi2DoStep(
         if comp.category_enabled(component::LOG_CONTACT_EVENTS) {
             log_contact_events(comp);
         }
+        if let Some(warning) = comp.engine.step_warning().map(str::to_owned) {
+            comp.log(Fmi2Status::Warning, component::LOG_STATUS_WARNING, &format!("fmi2DoStep: {warning}"));
+            return Ok(Fmi2Status::Warning);
+        }
         Ok(Fmi2Status::Ok)
     })
 }

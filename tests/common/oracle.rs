@@ -447,6 +447,10 @@ impl Values {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
     pub state: State,
+    /// The last call was a step with the mobility coupling on: where its fixed point is not
+    /// fully resolved it goes through with `fmi2Warning` (the FMU's own judgement, which this
+    /// model does not repeat), otherwise `fmi2OK`.
+    coupled_step: bool,
     /// A step went through: the step-averaged outputs hold its means whatever the inputs now.
     stepped: bool,
     /// After fmi2ExitInitializationMode (until fmi2Reset): fixed parameters are frozen.
@@ -511,6 +515,7 @@ impl Model {
     pub fn new() -> Model {
         Model {
             state: State::Instantiated,
+            coupled_step: false,
             stepped: false,
             stepping: false,
             time: 0.0,
@@ -571,6 +576,10 @@ impl Model {
         scale == 0.0 && w.iter().all(|&x| x == 0.0) || nalgebra::Cholesky::new(w + nalgebra::DMatrix::identity(n, n) * (1e-6 * scale)).is_some()
     }
 
+    fn mobility_nonzero(&self) -> bool {
+        known().mobility.iter().flatten().any(|&vr| self.values.reals[vr as usize] != 0.0)
+    }
+
     /// Whether the outputs can be computed now.
     pub fn outputs_defined(&self) -> bool {
         self.outputs_defined_at(0.0)
@@ -608,6 +617,7 @@ impl Model {
         const ERROR: i32 = status::ERROR;
         const DISCARD: i32 = status::DISCARD;
         const WARNING: i32 = status::WARNING;
+        self.coupled_step = false;
         let f = call.function();
         if !allowed(f, self.state) {
             return ERROR;
@@ -781,6 +791,7 @@ impl Model {
                     && self.outputs_defined_at(*step)
                     && self.mobility_valid();
                 if good {
+                    self.coupled_step = self.mobility_nonzero();
                     self.time = current + step;
                     self.stepped = true;
                     if self.has_slopes() {
@@ -886,7 +897,8 @@ pub fn check(inst: &Instance, slots: &mut Slots, model: &mut Model, call: &Call)
     let expected = model.apply(call);
     let logs = inst.logs();
     let context = || format!("{call:?} in state {before:?}");
-    if out.status != expected {
+    let unresolved_coupling = model.coupled_step && expected == status::OK && out.status == status::WARNING;
+    if out.status != expected && !unresolved_coupling {
         return Err(format!(
             "{}: status {} but the model expects {}; log: {logs:?}",
             context(),
