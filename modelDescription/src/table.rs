@@ -315,9 +315,10 @@ pub fn output_depends_on_input(output: Key, input: Key) -> bool {
 }
 
 /// Whether parameter `parameter` can change the outputs at initialization (the Knowns of
-/// `ModelStructure/InitialUnknowns`): all but the step controls, which act only inside steps.
+/// `ModelStructure/InitialUnknowns`): all but the step controls and the host's mobility, which
+/// act only inside steps.
 pub fn parameter_affects_initial_outputs(parameter: Key) -> bool {
-    !matches!(parameter, Key::MaxSubstep | Key::Dynamics(DynamicsKey::MaxStep | DynamicsKey::Tolerance))
+    !matches!(parameter, Key::MaxSubstep | Key::CouplingMobility(..) | Key::Dynamics(DynamicsKey::MaxStep | DynamicsKey::Tolerance))
 }
 
 pub const MODE: Enumeration = Enumeration {
