@@ -452,16 +452,23 @@ def read_sto(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def run_inverse_dynamics(model_file: Path, coordinates: Path, loads_xml: Path, t0: float, t1: float, out: Path) -> dict:
-    """OpenSim's InverseDynamicsTool (muscles excluded, coordinates used as given) -> {column: array}."""
+def run_inverse_dynamics(model, coordinates: Path, loads_xml: Path | None, t0: float, t1: float, out: Path) -> dict:
+    """OpenSim's InverseDynamicsTool (muscles excluded, coordinates used as given) -> {column: array}.
+    `model`: a model file, or a loaded `opensim.Model` (the tool runs on a copy of it);
+    `loads_xml` None: no external loads."""
     import opensim as osim
 
     tool = osim.InverseDynamicsTool()
     tool.setName(Path(out).stem)
-    tool.setModelFileName(str(model_file))
+    if isinstance(model, osim.Model):
+        copy = osim.Model(model)  # kept referenced: the tool holds a pointer to it
+        tool.setModel(copy)
+    else:
+        tool.setModelFileName(str(model))
     tool.setCoordinatesFileName(str(coordinates))
     tool.setLowpassCutoffFrequency(-1.0)
-    tool.setExternalLoadsFileName(str(loads_xml))
+    if loads_xml is not None:
+        tool.setExternalLoadsFileName(str(loads_xml))
     excluded = osim.ArrayStr()
     excluded.append("Muscles")
     tool.setExcludedForces(excluded)
@@ -469,8 +476,10 @@ def run_inverse_dynamics(model_file: Path, coordinates: Path, loads_xml: Path, t
     tool.setEndTime(t1)
     tool.setResultsDir(str(Path(out).parent))
     tool.setOutputGenForceFileName(Path(out).name)
-    if not tool.run():
-        raise RuntimeError(f"InverseDynamicsTool failed for {loads_xml}")
+    ok = tool.run()
+    del tool
+    if not ok:
+        raise RuntimeError(f"OpenSim's InverseDynamicsTool failed with {loads_xml}")
     return read_sto(out)
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import (IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
-               quiet_opensim, read_sto, write_external_loads)
+               quiet_opensim, run_inverse_dynamics, write_external_loads)
 from .distribution import GRAVITY, SolveSettings, distribute
 from .kinematics import CoordinateSplines, disable_muscles, evaluate, root_joint
 from .spheres import fmu_parameters, place, write_parameter_file
@@ -276,31 +276,9 @@ def load_rows(loads: dict) -> np.ndarray:
 
 
 def run_id(model, coordinates: Path, loads_xml: Path | None, t0: float, t1: float, out: Path) -> dict:
-    """OpenSim's InverseDynamicsTool on a copy of the (loaded) model, muscles excluded, the
-    coordinates as given (already filtered). Its model summary on stdout is silenced."""
-    import opensim as osim
-
-    tool = osim.InverseDynamicsTool()
-    tool.setName(out.stem)
-    copy = osim.Model(model)  # kept referenced: the tool holds a pointer to it
-    tool.setModel(copy)
-    tool.setCoordinatesFileName(str(coordinates))
-    tool.setLowpassCutoffFrequency(-1.0)
-    if loads_xml is not None:
-        tool.setExternalLoadsFileName(str(loads_xml))
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
-    tool.setExcludedForces(excluded)
-    tool.setStartTime(t0)
-    tool.setEndTime(t1)
-    tool.setResultsDir(str(out.parent))
-    tool.setOutputGenForceFileName(out.name)
+    """OpenSim's inverse dynamics of the (loaded) model, its model summary on stdout silenced."""
     with silenced_stdout():
-        ok = tool.run()
-    del tool, copy
-    if not ok:
-        raise RuntimeError(f"OpenSim's InverseDynamicsTool failed with {loads_xml}")
-    return read_sto(out)
+        return run_inverse_dynamics(model, coordinates, loads_xml, t0, t1, out)
 
 
 @contextlib.contextmanager
