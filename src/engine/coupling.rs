@@ -26,8 +26,8 @@
 //! motion, a fixed point F̄ = Φ(F̄) solved by Newton's method with the contact's stiffness K
 //! and damping D at the step's start, ∂Φ/∂F̄ ≈ (h²/6 K + h/2 D) W, corrected by Broyden's
 //! update; where that stalls (contacts coming or going within the step), the slopes along the
-//! motion, then the residual's own derivative. This is implicit in the contact's damping,
-//! explicit in the host.
+//! motion, then the residual's own derivative. Where none resolves it, the best iterate is
+//! held and the step reports it (`fmi2Warning`): a plain master cannot retry a step.
 //!
 //! Before the first step, and where the inputs do not continue the previous step's motion
 //! (see [`CouplingHistory::continued_by`]), F_prev is the wrench at the inputs and a_obs = 0
@@ -36,19 +36,13 @@
 //! step is exactly the uncoupled one. The coupling is a switch, not a limit: a tiny W still
 //! takes the observed acceleration.
 //!
-//! Held poses are kept held (the master's inputs, as without coupling): the relative motion
-//! carries the change of velocity that the contact's damping and friction act on, and the
-//! displacement of that change. The coupling is therefore implicit in the damping and only in
-//! part in the stiffness: it holds contacts whose damping dominates over a step (the foot's
-//! laws: Hunt-Crossley dissipation 1.5 c f_n against stiffness 1.5 f_n / δ, regularised
-//! friction), not an undamped spring at ω h > 1. Moving the held poses along their velocity
-//! inputs as well makes the stiffness implicit too (an undamped spring then rings at its true
-//! amplitude), but was dropped for now: its fixed point is much harder to find at 10 ms (the
-//! stability test's standing foot and heel-to-toe roll fail to converge; with the best iterate
-//! held where the fixed point is not resolved, the full-body loop then runs at 10 ms, but the
-//! rigid-foot host's roll chatters). So was holding the
-//! end-of-step wrench instead of the step mean (implicit Euler instead of the trapezoidal rule,
-//! which does not ring): the rigid-foot host then fails to converge at 10 ms as well.
+//! Held poses stay held (the master's inputs, as without coupling): the relative motion carries
+//! the change of velocity that damping and friction act on, and its displacement. The scheme is
+//! implicit in the damping and only in part in the stiffness: it holds contacts whose damping
+//! dominates over a step, as the foot's laws do (Hunt-Crossley dissipation 1.5 c f_n against
+//! stiffness 1.5 f_n / δ; regularised friction), not an undamped spring at ω h > 1. Moving the
+//! held poses with the velocity inputs, and holding the end-of-step wrench instead of the
+//! mean, were tried and dropped (docs/coupling.md says what each did).
 //!
 //! **Master contract.** The outputs read after `fmi2DoStep(t, h)` are held by the host over
 //! [t, t + h] (sequential coupling, FMU first): `*.mean_force` / `*.mean_moment` are F̄.
