@@ -67,6 +67,17 @@ const RANK_TOLERANCE: f64 = 1e-9;
 const FIXED_POINT_TOLERANCE: f64 = 1e-7;
 const MAX_ITERATIONS: usize = 60;
 
+/// (row, column, value reference) of every `coupling.mobility[i,j]`, looked up once: every
+/// step reads them.
+fn mobility_entries() -> &'static [(usize, usize, u32)] {
+    static ENTRIES: std::sync::OnceLock<Vec<(usize, usize, u32)>> = std::sync::OnceLock::new();
+    ENTRIES.get_or_init(|| {
+        (0..MOBILITY_SIZE)
+            .flat_map(|i| (i..MOBILITY_SIZE).map(move |j| (i, j, model_description::value_reference_of(Key::CouplingMobility(i, j)))))
+            .collect()
+    })
+}
+
 fn mobility_name(i: usize, j: usize) -> String {
     format!("coupling.mobility[{},{}]", i + 1, j + 1)
 }
@@ -83,12 +94,10 @@ impl Mobility {
     /// A W that is not positive semi-definite is refused, naming its smallest eigenvalue.
     pub fn from_store(store: &VariableStore) -> Result<Option<Mobility>, EngineError> {
         let mut w = InterfaceMatrix::zeros();
-        for i in 0..MOBILITY_SIZE {
-            for j in i..MOBILITY_SIZE {
-                let x = store.real(Key::CouplingMobility(i, j));
-                w[(i, j)] = x;
-                w[(j, i)] = x;
-            }
+        for &(i, j, vr) in mobility_entries() {
+            let x = store.real_at(vr);
+            w[(i, j)] = x;
+            w[(j, i)] = x;
         }
         if w.iter().all(|&x| x == 0.0) {
             return Ok(None);
