@@ -194,7 +194,7 @@ impl FrictionLaw {
 
     /// Friction for normal force `normal_force` (> 0) and tangential slip velocity `slip`.
     /// Zero (all terms) for `normal_force` ≤ 0 and for zero slip.
-    #[inline]
+    #[inline(always)]
     pub fn friction(&self, normal_force: f64, slip: &Vec3) -> FrictionForce {
         if let FrictionLaw::Smooth { constant_contact_force, .. } = *self {
             // Any finite f_n ≠ 0, any slip: v_s > 0 always.

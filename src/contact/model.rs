@@ -242,6 +242,7 @@ impl ContactModel {
 
         let count = self.spheres.len().min(MAX_SPHERES);
         let mut in_contact = 0u32;
+        let acts_out_of_contact = self.normal_law.is_smooth();
         for (i, (sphere, slot)) in self.spheres.iter().zip(result.spheres.iter_mut()).enumerate() {
             let (segment, rotation, wrench) = match sphere.segment {
                 Segment::Hindfoot => (&kinematics.hindfoot, &hindfoot_rotation, &mut hindfoot),
@@ -255,7 +256,11 @@ impl ContactModel {
                 in_contact |= 1 << i;
             }
             // 0 out of contact but for the smooth law, which acts at every penetration.
-            let f_n = self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius);
+            let f_n = if contact.in_contact || acts_out_of_contact {
+                self.normal_law.normal_force(contact.penetration, contact.penetration_rate, sphere.radius)
+            } else {
+                0.0
+            };
             let anchor = state.as_deref_mut().map(|s| &mut s.anchors[i]);
             if f_n != 0.0 {
                 // Where a non-smooth normal law gives f ≤ 0 (fast withdrawal), no friction either;

@@ -178,9 +178,25 @@ impl NormalLaw {
     /// Normal force for penetration δ, rate δ̇ and sphere radius R. The non-smooth laws give
     /// 0 for δ ≤ 0 (NaN counts as no contact) and where they would give ≤ 0; the smooth law
     /// its value at every δ.
+    /// The same value as [`NormalLaw::normal_force_partials`]`.0`, bit for bit, without the
+    /// partials: the contact model evaluates it for every sphere of every step.
     #[inline]
     pub fn normal_force(&self, penetration: f64, penetration_rate: f64, radius: f64) -> f64 {
-        self.normal_force_partials(penetration, penetration_rate, radius).0
+        let (delta, rate) = (penetration, penetration_rate);
+        let f = match *self {
+            NormalLaw::Smooth { .. } => return self.normal_force_partials(delta, rate, radius).0,
+            _ if delta.is_nan() || delta <= 0.0 => return 0.0,
+            NormalLaw::HuntCrossley { stiffness, exponent, damping } => power(delta, exponent) * (stiffness + damping * rate),
+            NormalLaw::LinearSpring { stiffness, damping, damping_exponent } => stiffness * delta + damping * power(delta, damping_exponent) * rate,
+            NormalLaw::OpenSimHertz { modulus, dissipation } => {
+                OPENSIM_HERTZ_FACTOR * modulus * radius.max(0.0).sqrt() * delta * delta.sqrt() * (1.0 + 1.5 * dissipation * rate)
+            }
+        };
+        if f > 0.0 {
+            f
+        } else {
+            0.0
+        }
     }
 
     /// (f, ∂f/∂δ, ∂f/∂δ̇) at (δ, δ̇, R). Where a non-smooth law is switched off (δ ≤ 0, or the
@@ -284,6 +300,26 @@ mod tests {
         let (delta, rate) = (0.004_f64, 0.7);
         let expected = 1.0e5 * delta.powf(1.3) + chi * delta.powf(1.3) * rate;
         assert!(close(law.normal_force(delta, rate, 0.0), expected, 1e-13));
+    }
+
+    #[test]
+    fn the_force_alone_is_the_force_of_the_partials_bit_for_bit() {
+        let laws = [
+            NormalLaw::HuntCrossley { stiffness: 1e5, exponent: 1.5, damping: 1e6 },
+            NormalLaw::HuntCrossley { stiffness: 3e5, exponent: 1.3, damping: 2e5 },
+            NormalLaw::LinearSpring { stiffness: 1.5e4, damping: 1e5, damping_exponent: 1.0 },
+            NormalLaw::LinearSpring { stiffness: 1.5e4, damping: 1e3, damping_exponent: 0.0 },
+            NormalLaw::OpenSimHertz { modulus: 1e6, dissipation: 2.0 },
+            NormalLaw::Smooth { stiffness: 1e6, dissipation: 2.0, constant_contact_force: 1e-5, hertz_smoothing: 300.0, hunt_crossley_smoothing: 50.0 },
+        ];
+        for law in laws {
+            for delta in [-0.01, -1e-4, 0.0, 1e-5, 1e-3, 0.004, 0.02, f64::NAN] {
+                for rate in [-100.0, -0.3, 0.0, 0.7, 3.0] {
+                    let (a, b) = (law.normal_force(delta, rate, 0.03), law.normal_force_partials(delta, rate, 0.03).0);
+                    assert_eq!(a.to_bits(), b.to_bits(), "{law:?} at δ = {delta}, δ̇ = {rate}: {a} against {b}");
+                }
+            }
+        }
     }
 
     #[test]

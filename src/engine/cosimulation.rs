@@ -22,14 +22,14 @@
 
 use std::borrow::Borrow;
 use std::path::PathBuf;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use model_description::{Axis, Causality, DynamicsKey, Key, QuaternionPart, Segment, VariableType, Variability};
 
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
 use crate::dynamics::{DriveSample, FootOutputs};
 
-use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility};
+use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility, MobilityCache};
 use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, non_finite_output as non_finite_dynamics_output, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, non_finite_output, output_boolean, output_integer, output_real, Wrenches};
@@ -73,6 +73,7 @@ pub struct Engine {
     pub(super) step_mean: Option<Wrenches>,
     /// What the mobility coupling needs of the last step (contact mode); None before the first.
     pub(super) coupling_history: Option<CouplingHistory>,
+    mobility: MobilityCache,
     /// What the last `do_step` did not fully resolve (it went through): for `fmi2Warning`.
     step_warning: Option<String>,
     contact_events: Vec<ContactEvent>,
@@ -187,6 +188,7 @@ impl Engine {
             result_is_current: false,
             step_mean: None,
             coupling_history: None,
+            mobility: MobilityCache::default(),
             step_warning: None,
             contact_events: Vec::new(),
             time: 0.0,
@@ -772,8 +774,8 @@ impl Engine {
 
     /// The host's interface mobility (None: all zero, no coupling); only the contact mode
     /// takes one.
-    fn mobility(&self) -> Result<Option<Mobility>, EngineError> {
-        let mobility = Mobility::from_store(&self.store)?;
+    fn mobility(&mut self) -> Result<Option<Arc<Mobility>>, EngineError> {
+        let mobility = self.mobility.get(&self.store)?;
         if mobility.is_some() && is_dynamics(&self.store) {
             return Err(EngineError::new(
                 "coupling.mobility is set (not all zero) but mode = dynamics: the mobility coupling is for mode = contact, whose inputs are the segments' poses",

@@ -47,6 +47,8 @@
 //! **Master contract.** The outputs read after `fmi2DoStep(t, h)` are held by the host over
 //! [t, t + h] (sequential coupling, FMU first): `*.mean_force` / `*.mean_moment` are F̄.
 
+use std::sync::Arc;
+
 use nalgebra::{SMatrix, SVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
@@ -87,6 +89,32 @@ fn mobility_name(i: usize, j: usize) -> String {
 pub struct Mobility {
     pub matrix: InterfaceMatrix,
     pub range: InterfaceMatrix,
+}
+
+/// The mobility last read from the parameters, kept while its 78 entries read the same: a
+/// master may set W every step, but the eigen-decomposition that checks it and gives its range
+/// is redone only when an entry changes (and the all-zero case costs 78 comparisons).
+#[derive(Debug, Clone, Default)]
+pub struct MobilityCache {
+    entries: Vec<u64>,
+    checked: Option<Result<Option<Arc<Mobility>>, EngineError>>,
+}
+
+impl MobilityCache {
+    pub fn get(&mut self, store: &VariableStore) -> Result<Option<Arc<Mobility>>, EngineError> {
+        // The table numbers the entries consecutively (checked by a test below).
+        let current = store.reals_from(mobility_entries()[0].2, mobility_entries().len());
+        let unchanged = current.len() == self.entries.len() && current.iter().zip(&self.entries).all(|(x, &bits)| x.to_bits() == bits);
+        match &self.checked {
+            Some(checked) if unchanged => checked.clone(),
+            _ => {
+                self.entries = current.iter().map(|x| x.to_bits()).collect();
+                let checked = Mobility::from_store(store).map(|m| m.map(Arc::new));
+                self.checked = Some(checked.clone());
+                checked
+            }
+        }
+    }
 }
 
 impl Mobility {
@@ -381,6 +409,27 @@ mod tests {
         b[1] = 1.0;
         b[7] = 1.0;
         b * b.transpose() / mass
+    }
+
+    #[test]
+    fn the_mobility_entries_are_numbered_consecutively() {
+        let entries = mobility_entries();
+        assert!(entries.windows(2).all(|w| w[1].2 == w[0].2 + 1), "{entries:?}");
+    }
+
+    #[test]
+    fn the_cached_mobility_follows_every_change_of_an_entry() {
+        let mut store = VariableStore::from_start_values();
+        let mut cache = MobilityCache::default();
+        assert_eq!(cache.get(&store).unwrap(), None);
+        let diagonal = |i: usize| model_description::value_reference_of(Key::CouplingMobility(i, i));
+        store.put_real(diagonal(11), 2.0);
+        assert_eq!(cache.get(&store).unwrap().unwrap().matrix[(11, 11)], 2.0);
+        store.put_real(model_description::value_reference_of(Key::CouplingMobility(0, 11)), 5.0);
+        assert!(cache.get(&store).is_err(), "not positive semi-definite once the off-diagonal entry is set");
+        store.put_real(model_description::value_reference_of(Key::CouplingMobility(0, 11)), 0.0);
+        store.put_real(diagonal(11), 0.0);
+        assert_eq!(cache.get(&store).unwrap(), None);
     }
 
     #[test]

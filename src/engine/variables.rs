@@ -217,6 +217,11 @@ impl VariableStore {
         self.reals[vr as usize]
     }
 
+    /// `count` consecutive Real values from `vr` on.
+    pub(crate) fn reals_from(&self, vr: u32, count: usize) -> &[f64] {
+        &self.reals[vr as usize..vr as usize + count]
+    }
+
     pub(crate) fn integer_at(&self, vr: u32) -> i32 {
         self.integers[vr as usize]
     }
