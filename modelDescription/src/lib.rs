@@ -17,7 +17,7 @@ pub use table::{enumerations, input_segment, output_depends_on_input, parameter_
 
 pub use table::{
     variables, Axis, Causality, Enumeration, Initial, Key, QuaternionPart, Segment, Start,
-    Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE,
+    Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE, segment_code, segment_from_code,
     mobility_coordinate,
 };
 // --- issue 3: forward dynamics

@@ -7,7 +7,9 @@ use std::fmt::Write as _;
 use std::sync::OnceLock;
 
 /// Largest sphere set the FMU carries (per-sphere variables exist for 1..=MAX_SPHERES).
-pub const MAX_SPHERES: usize = 16;
+pub use footcontact_physics::contact::MAX_SPHERES;
+/// The foot segments that carry contact spheres (OpenSim `calcn` and `toes`).
+pub use footcontact_physics::contact::Segment;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Axis {
@@ -46,35 +48,17 @@ impl QuaternionPart {
     }
 }
 
-/// The foot segments that carry contact spheres (OpenSim `calcn` and `toes`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Segment {
-    Hindfoot,
-    Toes,
+/// Integer code of `sphere[i].segment`.
+pub fn segment_code(segment: Segment) -> i32 {
+    match segment {
+        Segment::Hindfoot => 1,
+        Segment::Toes => 2,
+    }
 }
 
-impl Segment {
-    pub const ALL: [Segment; 2] = [Segment::Hindfoot, Segment::Toes];
-    pub fn name(self) -> &'static str {
-        match self {
-            Segment::Hindfoot => "hindfoot",
-            Segment::Toes => "toes",
-        }
-    }
-    /// Integer code used by `sphere[i].segment`.
-    pub fn code(self) -> i32 {
-        match self {
-            Segment::Hindfoot => 1,
-            Segment::Toes => 2,
-        }
-    }
-    pub fn from_code(code: i32) -> Option<Segment> {
-        match code {
-            1 => Some(Segment::Hindfoot),
-            2 => Some(Segment::Toes),
-            _ => None,
-        }
-    }
+/// The segment of a `sphere[i].segment` code; None for any other.
+pub fn segment_from_code(code: i32) -> Option<Segment> {
+    Segment::ALL.into_iter().find(|&s| segment_code(s) == code)
 }
 
 /// What a variable means. Sphere indices are 0-based here (`sphere[1]` is `Sphere*(0)`).
@@ -651,7 +635,7 @@ impl Builder {
 // --- issue 3: forward dynamics
 /// The variables of the forward-dynamics mode. Defaults: the bundled subject's chain
 /// (`foot_chain_right.json`) and the foot-model paper's segments (masses as printed, inertias
-/// read as 1e-3 kg m2, the subject's centres of mass; see `src/dynamics/presets.rs`).
+/// read as 1e-3 kg m2, the subject's centres of mass; see `physics/src/dynamics/presets.rs`).
 fn dynamics_variables(b: &mut Builder) {
     use Variability::Fixed;
     let d = Key::Dynamics;

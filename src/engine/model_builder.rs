@@ -2,7 +2,7 @@
 //! types). Range checks of single values happen when they are set; here the choices are
 //! resolved and the library checks the whole model.
 
-use model_description::{Axis, Key, Segment, MAX_SPHERES};
+use model_description::{Axis, Key, MAX_SPHERES};
 
 use crate::contact::normal_law::hysteresis_damping;
 use crate::contact::presets::{sphere_preset, PRESET_NAMES};
@@ -130,7 +130,7 @@ fn spheres(store: &VariableStore) -> Result<Vec<Sphere>, EngineError> {
     (0..count as usize)
         .map(|i| {
             let code = store.integer(Key::SphereSegment(i));
-            let segment = Segment::from_code(code).ok_or_else(|| {
+            let segment = model_description::segment_from_code(code).ok_or_else(|| {
                 EngineError::new(format!("sphere[{}].segment = {code} is not allowed: 1 (hindfoot) or 2 (toes)", i + 1))
             })?;
             Ok(Sphere {

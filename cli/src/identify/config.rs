@@ -169,7 +169,7 @@ impl Config {
             assignments.push(("spheres.count".into(), ParameterValue::Integer(spheres.len() as i32)));
             for (i, s) in spheres.iter().enumerate() {
                 let n = i + 1;
-                assignments.push((format!("sphere[{n}].segment"), ParameterValue::Integer(s.segment.code())));
+                assignments.push((format!("sphere[{n}].segment"), ParameterValue::Integer(model_description::segment_code(s.segment))));
                 for (a, v) in ["x", "y", "z"].iter().zip(s.center.iter()) {
                     assignments.push((format!("sphere[{n}].center.{a}"), ParameterValue::Real(*v)));
                 }

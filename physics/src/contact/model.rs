@@ -11,7 +11,8 @@ use super::resultant::{ground_reaction, GroundReaction, Wrench};
 use super::{Anchor, FrictionForce, FrictionLaw, NormalLaw, ParameterError, Segment};
 use nalgebra::Matrix3;
 
-pub const MAX_SPHERES: usize = model_description::MAX_SPHERES;
+/// Largest sphere set a model carries (a contact result has a slot for each).
+pub const MAX_SPHERES: usize = 16;
 
 /// Largest belt velocity across the floor plane (m/s) accepted as rounding of an in-plane one.
 pub const BELT_UP_TOLERANCE: f64 = 1e-9;

@@ -178,7 +178,7 @@ mod tests {
 
     #[test]
     fn moco_spheres_match_the_vendored_json() {
-        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/walking-overground/contact_spheres_opensim_moco.json")).unwrap();
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/walking-overground/contact_spheres_opensim_moco.json")).unwrap();
         let json: serde_json::Value = serde_json::from_str(&text).unwrap();
         let rows = json["spheres"].as_array().unwrap();
         let ours = sphere_preset("opensim-moco-6").unwrap();
@@ -194,7 +194,7 @@ mod tests {
 
     #[test]
     fn friction_study_points_sit_on_the_sole_and_match_the_landmarks() {
-        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/walking-overground/foot_geometry_right.json")).unwrap();
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/walking-overground/foot_geometry_right.json")).unwrap();
         let json: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert!((json["landmarks_in_calcn"]["sole_plane_y_in_calcn"].as_f64().unwrap() - SOLE_PLANE_Y_IN_CALCN).abs() < 1e-17);
         let marker = |name: &str, key: &str| -> Vec<f64> {

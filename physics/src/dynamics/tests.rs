@@ -323,7 +323,7 @@ fn dropped_foot_with_conservative_contact_conserves_energy() {
 
 /// The bundled trial's columns (test-only reader: header row, comma-separated numbers).
 fn read_csv(name: &str) -> HashMap<String, Vec<f64>> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/walking-overground/").to_string() + name;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/walking-overground/").to_string() + name;
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();

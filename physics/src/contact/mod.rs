@@ -11,6 +11,7 @@ pub mod model;
 pub mod normal_law;
 pub mod presets;
 pub mod resultant;
+pub mod segment;
 
 pub use anchor_friction::{Anchor, ElasticAnchor};
 pub use error::ParameterError;
@@ -23,7 +24,7 @@ pub use normal_law::{hysteresis_damping, DampingModel, NormalLaw};
 pub use presets::{sphere_preset, PRESET_NAMES};
 pub use resultant::{ground_reaction, GroundReaction, Wrench};
 
-pub use model_description::Segment;
+pub use segment::Segment;
 
 pub type Vec3 = nalgebra::Vector3<f64>;
 pub type Quaternion = nalgebra::UnitQuaternion<f64>;
