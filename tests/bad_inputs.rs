@@ -6,11 +6,11 @@ mod common;
 
 use common::oracle::{null_values, Function};
 use common::*;
-use fmu_build::host::{host_logger, Fmi2CallbackFunctions, Instance, FMI2_CO_SIMULATION, FMI2_MODEL_EXCHANGE};
+use fmi2_host::{host_logger, Fmi2CallbackFunctions, Instance, FMI2_CO_SIMULATION, FMI2_MODEL_EXCHANGE};
 use model_description::{variables, Causality, Variability};
 
 /// An instance stepping, at t = 0.2 + 0.001 after one step, with the mid-stance sample set.
-fn stepping(lib: &std::sync::Arc<fmu_build::host::FmuLibrary>, name: &str) -> Instance {
+fn stepping(lib: &std::sync::Arc<fmi2_host::FmuLibrary>, name: &str) -> Instance {
     let inst = instantiate(lib, name);
     assert_eq!(inst.setup_experiment(None, 0.2, None), OK);
     assert_eq!(inst.enter_initialization_mode(), OK);
@@ -242,7 +242,7 @@ fn null_arrays_with_a_length_are_refused() {
     steps_on(&inst, "null arrays");
 }
 
-fn lib_arc(inst: &Instance) -> std::sync::Arc<fmu_build::host::FmuLibrary> {
+fn lib_arc(inst: &Instance) -> std::sync::Arc<fmi2_host::FmuLibrary> {
     std::sync::Arc::clone(inst.library())
 }
 
@@ -408,7 +408,7 @@ fn bad_instantiate_arguments_give_null_and_no_crash() {
         assert_eq!((lib.fmi2SetupExperiment)(c, 0, 0.0, 0.0, 0, 0.0), OK);
         (lib.fmi2FreeInstance)(c);
     }
-    let messages: Vec<String> = fmu_build::host::stray_logs().into_iter().map(|r| r.message).collect();
+    let messages: Vec<String> = fmi2_host::stray_logs().into_iter().map(|r| r.message).collect();
     for expected in ["instanceName is NULL", "does not match this binary's GUID", "fmuType = 0", "fmuType = 7"] {
         assert!(messages.iter().any(|m| m.contains(expected)), "{expected}: {messages:?}");
     }

@@ -7,7 +7,7 @@ use std::sync::{mpsc, Arc};
 use common::*;
 use footcontact::contact::FootKinematics;
 use footcontact::engine::{segment_kinematics, ParameterSet};
-use fmu_build::host::{exported_symbols, imported_libraries, library_is_loaded, Instance};
+use fmi2_host::{exported_symbols, imported_libraries, library_is_loaded, Instance};
 
 const FMI2_FUNCTIONS: [&str; 34] = [
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
@@ -24,7 +24,7 @@ const OUTPUTS: [&str; 13] = [
     "grf.cop.x", "grf.cop.y", "grf.cop.z", "grf.free_moment", "hindfoot.force.y", "toes.force.y", "hindfoot.moment.z",
 ];
 
-fn started(lib: &Arc<fmu_build::host::FmuLibrary>, name: &str) -> Instance {
+fn started(lib: &Arc<fmi2_host::FmuLibrary>, name: &str) -> Instance {
     let inst = instantiate(lib, name);
     assert_eq!(inst.setup_experiment(None, 0.2, Some(2.25)), OK);
     assert_eq!(inst.enter_initialization_mode(), OK);
@@ -228,7 +228,7 @@ fn instantiate_checks_guid_type_and_accepts_the_resource_uri_forms() {
     let wrong = Instance::instantiate(&lib, "wrong guid", "{00000000-0000-0000-0000-000000000000}", None, false, false);
     assert!(wrong.is_err_and(|e| e.contains("does not match")));
     // file:///..., file:/... and file://localhost/... (the Windows forms: tests/resource_location.rs).
-    let uri = fmu_build::host::file_uri(&std::env::temp_dir().join("with space").join("resources"));
+    let uri = fmi2_host::file_uri(&std::env::temp_dir().join("with space").join("resources"));
     let path = uri.strip_prefix("file://").unwrap();
     for uri in [uri.clone(), format!("file:{path}"), format!("file://localhost{path}")] {
         let inst = Instance::instantiate(&lib, "uri", &guid(), Some(&uri), false, false).unwrap();
@@ -273,7 +273,7 @@ fn library_unloaded_before_its_host_threads_exit() {
     std::fs::create_dir_all(&copy).unwrap();
     let copy = copy.join(so_path().file_name().unwrap());
     std::fs::copy(so_path(), &copy).unwrap();
-    let lib = Arc::new(fmu_build::host::FmuLibrary::load(&copy).unwrap());
+    let lib = Arc::new(fmi2_host::FmuLibrary::load(&copy).unwrap());
     let (done_tx, done_rx) = mpsc::channel();
     let mut exits = Vec::new();
     let mut workers = Vec::new();
@@ -315,7 +315,7 @@ fn library_unloaded_before_its_host_threads_exit() {
         w.join().expect("worker thread exited cleanly after the library was unloaded");
     }
     // Loaded again, the library starts afresh and steps.
-    let lib = Arc::new(fmu_build::host::FmuLibrary::load(&copy).unwrap());
+    let lib = Arc::new(fmi2_host::FmuLibrary::load(&copy).unwrap());
     let inst = started(&lib, "after unloading");
     assert_eq!(inst.set_real(&vrs(&input_names().iter().map(String::as_str).collect::<Vec<_>>()), &trial()[700].1), OK);
     assert_eq!(inst.do_step(0.2, 0.0005, true), OK, "{}", inst.log_text());

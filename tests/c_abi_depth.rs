@@ -6,7 +6,7 @@ mod common;
 use std::sync::Arc;
 
 use common::*;
-use fmu_build::host::{FmuLibrary, FmuState, Instance};
+use fmi2_host::{FmuLibrary, FmuState, Instance};
 use model_description::{Causality, Start, VariableType};
 
 fn started(lib: &Arc<FmuLibrary>, name: &str, friction_law: i32) -> Instance {

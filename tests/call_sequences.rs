@@ -8,7 +8,7 @@ mod common;
 
 use common::oracle::{allowed, c_name, check, Call, Damage, Function, Model, Slots, State, FUNCTIONS, STATES};
 use common::*;
-use fmu_build::host::Instance;
+use fmi2_host::Instance;
 
 /// A legal, typical call of `f` (legal in some state, that is).
 fn typical(f: Function, model: &Model) -> Call {

@@ -19,7 +19,7 @@ use std::sync::Arc;
 
 use common::oracle::{check, Call, Damage, Function, Model, Slots, DO_STEP_STATUS, LAST_SUCCESSFUL_TIME, PENDING_STATUS, SLOTS, TERMINATED};
 use common::*;
-use fmu_build::host::{FmuLibrary, Instance};
+use fmi2_host::{FmuLibrary, Instance};
 use model_description::{variables, Causality, VariableType, LOG_CATEGORIES};
 use proptest::prelude::RngExt;
 use proptest::test_runner::{RngAlgorithm, TestRng};

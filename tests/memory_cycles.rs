@@ -12,7 +12,7 @@ mod common;
 use std::sync::{Arc, Mutex};
 
 use common::*;
-use fmu_build::host::{FmuLibrary, Instance};
+use fmi2_host::{FmuLibrary, Instance};
 
 /// The tests of this file measure the process: one at a time.
 static ALONE: Mutex<()> = Mutex::new(());

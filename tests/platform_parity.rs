@@ -14,7 +14,7 @@ mod common;
 use std::path::Path;
 
 use common::*;
-use fmu_build::host::Instance;
+use fmi2_host::Instance;
 
 /// The outputs compared (the step means too: they are the integrals over each step).
 const OUTPUTS: [&str; 16] = [
@@ -27,7 +27,7 @@ const SAVE_AT: usize = 700;
 #[cfg(unix)]
 const RELATIVE_TOLERANCE: f64 = 1e-12;
 
-fn started(lib: &std::sync::Arc<fmu_build::host::FmuLibrary>, name: &str) -> Instance {
+fn started(lib: &std::sync::Arc<fmi2_host::FmuLibrary>, name: &str) -> Instance {
     let inst = instantiate(lib, name);
     // Elastic-anchor friction: the anchors are state the FMU state must carry.
     assert_eq!(inst.set_integer(&[vr("contact.friction_law")], &[4]), OK);
@@ -66,7 +66,7 @@ fn run(inst: &Instance, from: usize, save: Option<usize>) -> (Vec<f64>, Vec<u8>)
 }
 
 /// A fresh instance with `bytes` restored, stepped from [`SAVE_AT`] to the end.
-fn restored(lib: &std::sync::Arc<fmu_build::host::FmuLibrary>, bytes: &[u8]) -> Vec<f64> {
+fn restored(lib: &std::sync::Arc<fmi2_host::FmuLibrary>, bytes: &[u8]) -> Vec<f64> {
     let inst = started(lib, "restored");
     let (status, state) = inst.deserialize_fmu_state(bytes);
     assert_eq!(status, OK, "{}", inst.log_text());
@@ -178,12 +178,12 @@ fn the_windows_binary_matches_the_linux_one_and_their_states_cross_over() {
 fn the_fmu_carries_a_windows_dll_that_exports_the_34_functions_and_needs_only_system_dlls() {
     let windows = fmu_build::PLATFORMS.iter().find(|p| p.rust_target == Some(fmu_build::WINDOWS_TARGET)).unwrap();
     let dll = unpacked_fmu().join(windows.fmu_entry);
-    let mut exported = fmu_build::host::exported_symbols(&dll).unwrap();
-    let mut expected: Vec<String> = fmu_build::host::FMI2_CS_FUNCTIONS.iter().map(|s| s.to_string()).collect();
+    let mut exported = fmi2_host::exported_symbols(&dll).unwrap();
+    let mut expected: Vec<String> = fmi2_host::FMI2_CS_FUNCTIONS.iter().map(|s| s.to_string()).collect();
     exported.sort();
     expected.sort();
     assert_eq!(exported, expected, "{}", dll.display());
-    let needed = fmu_build::host::imported_libraries(&dll).unwrap();
+    let needed = fmi2_host::imported_libraries(&dll).unwrap();
     assert!(needed.iter().any(|l| l.eq_ignore_ascii_case("kernel32.dll")), "{needed:?}");
     for lib in needed {
         assert!(WINDOWS_SYSTEM_DLLS.contains(&lib.to_ascii_lowercase().as_str()), "unexpected DLL dependency {lib}");

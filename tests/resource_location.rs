@@ -6,7 +6,7 @@
 mod common;
 
 use common::*;
-use fmu_build::host::Instance;
+use fmi2_host::Instance;
 
 fn events(inst: &Instance) -> Vec<String> {
     inst.logs().into_iter().filter(|r| r.category == "logEvents").map(|r| r.message).collect()
@@ -63,7 +63,7 @@ fn unusable_locations_are_warned_about() {
             .unwrap_or_else(|e| panic!("{uri}: {e}"));
         let logs = inst.logs();
         assert_eq!(logs.len(), 1, "{uri}: {logs:?}");
-        assert_eq!(logs[0].status, fmu_build::host::status::WARNING, "{uri}");
+        assert_eq!(logs[0].status, fmi2_host::status::WARNING, "{uri}");
         assert!(logs[0].message.contains(uri) && logs[0].message.contains(why), "{uri}: {}", logs[0].message);
         assert_eq!(inst.setup_experiment(None, 0.0, None), OK);
     }
@@ -86,7 +86,7 @@ fn resources_copy() -> String {
 
 /// Instantiates with `uri`, loggingOn; the directory the FMU logged.
 #[cfg(windows)]
-fn decoded(lib: &std::sync::Arc<fmu_build::host::FmuLibrary>, uri: &str) -> (Instance, String) {
+fn decoded(lib: &std::sync::Arc<fmi2_host::FmuLibrary>, uri: &str) -> (Instance, String) {
     let inst = Instance::instantiate(lib, "uri", &guid(), Some(uri), false, true).unwrap_or_else(|e| panic!("{uri}: {e}"));
     assert!(inst.logs().iter().all(|r| r.status == OK), "{uri}: {}", inst.log_text());
     let events = events(&inst);
@@ -104,7 +104,7 @@ fn the_windows_forms_decode_to_the_resources_directory() {
     let lib = library();
     let native = resources_copy();
     let slashed = native.replace('\\', "/");
-    let escaped = fmu_build::host::file_uri(std::path::Path::new(&native));
+    let escaped = fmi2_host::file_uri(std::path::Path::new(&native));
     assert!(escaped.starts_with("file:///C:/") && escaped.contains("%20%23") && escaped.contains("%C3%A9"), "{escaped}");
     let escaped_path = escaped.strip_prefix("file:///").unwrap();
     for uri in [
@@ -163,7 +163,7 @@ fn unusable_windows_locations_are_warned_about() {
             .unwrap_or_else(|e| panic!("{uri}: {e}"));
         let logs = inst.logs();
         assert_eq!(logs.len(), 1, "{uri}: {logs:?}");
-        assert_eq!(logs[0].status, fmu_build::host::status::WARNING, "{uri}");
+        assert_eq!(logs[0].status, fmi2_host::status::WARNING, "{uri}");
         assert!(logs[0].message.contains(uri) && logs[0].message.contains(why), "{uri}: {}", logs[0].message);
         assert_eq!(inst.setup_experiment(None, 0.0, None), OK);
     }

@@ -8,7 +8,7 @@ mod common;
 use std::sync::{Arc, Barrier};
 
 use common::*;
-use fmu_build::host::{FmuLibrary, Instance};
+use fmi2_host::{FmuLibrary, Instance};
 
 const THREADS: usize = 8;
 const PER_THREAD: usize = 8;

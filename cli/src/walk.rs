@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use fmu_build::host::{self, status, FmuLibrary, Instance};
+use fmi2_host::{self as host, status, FmuLibrary, Instance};
 use serde::Serialize;
 
 use crate::outputs::{self, csv_writer, num, write_row, Prediction, REAL_OUTPUTS};

@@ -1,4 +1,4 @@
-//! Packaging of FootContact.fmu and a minimal FMI 2.0 host (dlopen) for tests and the CLI.
+//! Packaging of FootContact.fmu.
 //!
 //! [`build_fmu`] compiles the model's cdylib with cargo for each of [`PLATFORMS`] and calls
 //! [`package_fmu`], which writes the `.fmu` (a zip) with:
@@ -17,7 +17,6 @@
 //! the DLL is linked without a time stamp, see build.rs).
 
 pub mod documentation;
-pub mod host;
 
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};

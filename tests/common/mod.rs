@@ -7,7 +7,7 @@ pub mod oracle;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
-use fmu_build::host::{unpack_fmu, FmuLibrary, Instance};
+use fmi2_host::{unpack_fmu, FmuLibrary, Instance};
 
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -37,7 +37,7 @@ fn rand_suffix() -> u64 {
 
 /// The binary of this platform in the FMU (`FootContact.so`, or `FootContact.dll` on Windows).
 pub fn so_path() -> PathBuf {
-    fmu_build::host::library_path(unpacked_fmu(), model_description::MODEL_IDENTIFIER)
+    fmi2_host::library_path(unpacked_fmu(), model_description::MODEL_IDENTIFIER)
 }
 
 pub fn library() -> Arc<FmuLibrary> {

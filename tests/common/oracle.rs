@@ -15,7 +15,7 @@
 //! - an FMU state holds the whole instance, its place in the state machine included.
 #![allow(dead_code)]
 
-use fmu_build::host::{status, FmuState, Fmi2FmuState, Instance};
+use fmi2_host::{status, FmuState, Fmi2FmuState, Instance};
 use footcontact::engine::COMMUNICATION_POINT_TOLERANCE;
 use model_description::{variables, Causality, Start, Variability, VariableType, CO_SIMULATION, LOG_CATEGORIES};
 

@@ -1,5 +1,5 @@
 //! A minimal, honest FMI 2.0 Co-Simulation host (in the spirit of FMPy's `FMU2Slave`), for the
-//! C-ABI integration tests and the CLI. It builds for Linux and for Windows: the same host, cross
+//! C-ABI integration tests and the CLI; it knows nothing of FootContact. It builds for Linux and for Windows: the same host, cross
 //! compiled, runs the tests on `binaries/win64/FootContact.dll` under Wine.
 //!
 //! - [`unpack_fmu`] extracts an `.fmu` archive, [`resource_uri`] gives the `fmuResourceLocation`.
@@ -1016,16 +1016,6 @@ impl std::fmt::Debug for Instance {
             .field("component", &self.component)
             .field("library", &self.lib.path)
             .finish_non_exhaustive()
-    }
-}
-
-/// Turns a status into `Err` naming the call and carrying the instance's log, for host code
-/// that wants `?` (the CLI).
-pub fn check(inst: &Instance, call: &str, s: i32) -> Result<(), String> {
-    if s == status::OK {
-        Ok(())
-    } else {
-        Err(format!("{call} returned {}\n{}", status::name(s), inst.log_text()))
     }
 }
 
