@@ -18,6 +18,7 @@
 
 pub mod documentation;
 pub mod host;
+pub mod reference;
 
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
