@@ -1,6 +1,6 @@
 //! Bad inputs through the C ABI: every one gives fmi2Error with a logged message that names the
-//! variable (or argument) and the value, or a documented finite result (README, section
-//! "Robustness"); never a crash, a hang or a NaN output, and the instance steps on afterwards.
+//! variable (or argument) and the value, or a documented finite result (docs/guide.md,
+//! "Robustness: bad calls and bad input"); never a crash, a hang or a NaN output, and the instance steps on afterwards.
 
 mod common;
 
@@ -126,7 +126,7 @@ fn huge_finite_inputs_give_finite_outputs_or_a_clear_error() {
 }
 
 /// A foot 1 m below the floor is no error: the force laws have no saturation, the result is
-/// large and finite (documented in the README).
+/// large and finite (documented in docs/guide.md).
 #[test]
 fn a_foot_one_metre_below_the_floor_gives_a_large_finite_force() {
     let lib = library();

@@ -98,7 +98,7 @@ read -r RUST_PASSED RUST_FAILED RUST_IGNORED < <(awk '/^test result:/ {
       if ($i == "passed;") p += $(i - 1); if ($i == "failed;") f += $(i - 1); if ($i == "ignored;") s += $(i - 1)
     } } END { print p + 0, f + 0, s + 0 }' "$LOGS/cargo-test.log")
 
-# --- issue 4 tests: leak check -------------------------------------------------------------
+# --- Leak check ----------------------------------------------------------------------------
 # The instantiate/step/free cycles of tests/memory_cycles.rs under valgrind memcheck: no memory
 # error, 0 bytes definitely lost (.ci/run installs valgrind; the 10^5-cycle run is documented
 # in that file). FOOTCONTACT_VALGRIND_CYCLES overrides the count.
@@ -114,7 +114,6 @@ FOOTCONTACT_CYCLES="${FOOTCONTACT_VALGRIND_CYCLES:-1000}" valgrind --quiet --lea
 read -r VALGRIND_PASSED VALGRIND_FAILED < <(awk '/^test result:/ { print $4 + 0, $6 + 0 }' "$LOGS/valgrind.log")
 RUST_PASSED=$((RUST_PASSED + ${VALGRIND_PASSED:-0}))
 RUST_FAILED=$((RUST_FAILED + ${VALGRIND_FAILED:-1}))
-# --- end issue 4 tests ------------------------------------------------------------------------
 
 # --- Windows binary: its tests under Wine ------------------------------------------------------
 step "Windows binary under Wine: cargo test ${WINDOWS_TEST_ARGS[*]} (runner: $WINE)"

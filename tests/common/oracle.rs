@@ -3,15 +3,15 @@
 //! call. The table-driven sequence test and the randomized call fuzzer both check the FMU
 //! against it, through the real C ABI.
 //!
-//! What the model knows of FootContact beyond the standard (each documented in the README,
-//! section "Robustness"):
+//! What the model knows of FootContact beyond the standard (each documented in docs/guide.md,
+//! "Robustness: bad calls and bad input"):
 //! - a rejected call (`fmi2Error`) changes nothing, the instance stays in its state;
 //! - values are checked against the variable table (type, causality, variability, finiteness,
 //!   bounds), all or nothing per call;
 //! - outputs need a valid sphere set and two non-zero orientation quaternions (at both ends of
 //!   a step when input derivatives move them); the step-averaged outputs exist after a step;
 //! - an input derivative holds until the input is set, and a step leaves the inputs at their
-//!   extrapolated values (README, "Co-simulation: steps, derivatives, FMU state, logging");
+//!   extrapolated values (docs/guide.md, "Co-simulation contract");
 //! - an FMU state holds the whole instance, its place in the state machine included.
 #![allow(dead_code)]
 

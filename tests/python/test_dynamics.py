@@ -7,7 +7,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from footcontact_testlib import ROOT
 
-# The paper's model on the trial (see README, "Forward dynamics of the foot").
+# The paper's model on the trial (see docs/validation.md, "Forward dynamics: dynamics").
 PAPER = {
     'spheres.preset': 'foot-model-paper-9',
     'contact.normal_law': 1,

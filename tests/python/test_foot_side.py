@@ -1,4 +1,4 @@
-"""`foot.side` (issue 5): the left foot is the right foot seen in a mirror.
+"""`foot.side`: the left foot is the right foot seen in a mirror.
 
 The right-foot trial mirrored across the ground's sagittal plane (z -> -z; OpenSim's ground: X
 forward, Y up, Z to the subject's right) is a left foot walking; with `foot.side = 2` the FMU

@@ -27,7 +27,7 @@ def test_archive_layout(fmu_path):
 
 
 def test_fmpy_sees_the_linux_and_windows_binaries(fmu_path):
-    # What FMPy checks before it loads an FMU on a platform; no darwin64 (README: Platforms).
+    # What FMPy checks before it loads an FMU on a platform; no darwin64 (docs/guide.md: Platforms).
     assert sorted(fmpy.supported_platforms(fmu_path)) == ["linux64", "win64"]
 
 
@@ -46,7 +46,7 @@ def test_guid_is_a_braced_uuid(model_description):
     assert re.fullmatch(r"\{[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}\}", guid), guid
 
 
-# issue 3: the dynamics mode's inputs follow the contact mode's 26.
+# The dynamics mode's inputs follow the contact mode's 26.
 DYNAMICS_INPUT_NAMES = (
     [f"knee.position.{c}" for c in "xyz"] + [f"knee.velocity.{c}" for c in "xyz"]
     + [f"shank.orientation.{c}" for c in "wxyz"] + [f"shank.angular_velocity.{c}" for c in "xyz"]

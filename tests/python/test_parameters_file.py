@@ -1,4 +1,4 @@
-"""`parameters.file` (issue 5): FMU parameters from a JSON file, through real FMPy hosts.
+"""`parameters.file`: FMU parameters from a JSON file, through real FMPy hosts.
 
 Precedence: parameters set individually win over the file's values, whatever the order of the
 calls; a relative path is resolved against the FMU's resources directory.

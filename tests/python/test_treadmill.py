@@ -1,4 +1,4 @@
-"""`floor.belt_velocity.*` (issue 5): a treadmill is the overground floor seen from a moving frame.
+"""`floor.belt_velocity.*`: a treadmill is the overground floor seen from a moving frame.
 
 The bundled overground trial, shifted by a frame velocity u (positions + u (t - t0), velocities
 + u), is a walk on a belt moving at u: with floor.belt_velocity = u the FMU must give the same
