@@ -17,6 +17,7 @@
 //! the DLL is linked without a time stamp, see build.rs).
 
 pub mod documentation;
+pub mod reference;
 
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
