@@ -106,14 +106,13 @@ fn random_masters_of_the_dynamics_mode() {
     let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300];
     let (mut refused, mut steps, mut twins) = (0u64, 0u64, 0u64);
     for instance in 0..instances {
-        let mut setup = String::new();
         let context = |call: u64, setup: &str| format!("seed {seed}, instance {instance} ({setup}), call {call}");
         let formulation = if rng.random_range(0..5) == 0 { 2 } else { 1 };
         let friction = *[1, 3, 4].get(rng.random_range(0..3)).unwrap();
         let friction = if formulation == 2 && friction == 4 { 1 } else { friction };
         let preset = ["foot-model-paper-9", "opensim-moco-6"][rng.random_range(0..2)];
         let mut k = rng.random_range(100..3000usize);
-        setup = format!("formulation {formulation}, friction law {friction}, {preset}, from sample {k}");
+        let setup = format!("formulation {formulation}, friction law {friction}, {preset}, from sample {k}");
         let mut e = Engine::new();
         e.set_integers(&[vr("mode"), vr("dynamics.formulation"), vr("contact.friction_law")], &[2, formulation, friction]).unwrap();
         e.set_strings(&[vr("spheres.preset")], &[preset]).unwrap();

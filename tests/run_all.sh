@@ -57,6 +57,14 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 # --- end Windows binary ------------------------------------------------------------------------
 
+# Lints are part of the tests: clippy on every crate and target, warnings included.
+if ! cargo clippy --version >/dev/null 2>&1; then
+  echo "cargo clippy is missing (rustup component add clippy; .ci/run does)" >&2
+  exit 1
+fi
+step "Lints: cargo clippy --release --workspace --all-targets -- -D warnings"
+cargo clippy --release --workspace --all-targets -- -D warnings
+
 step "Build the FMU: cargo run --release -p fmu_build"
 cargo run --release -p fmu_build
 

@@ -188,10 +188,10 @@ mod tests {
         let u = [-1.3, 0.0, 0.04];
         let mut shifted = trial.clone();
         for seg in [&mut shifted.calcn, &mut shifted.toes] {
-            for a in 0..3 {
+            for (a, &shift) in u.iter().enumerate() {
                 for k in 0..trial.len() {
-                    seg.position[a][k] += u[a] * (trial.time[k] - trial.time[0]);
-                    seg.velocity[a][k] += u[a];
+                    seg.position[a][k] += shift * (trial.time[k] - trial.time[0]);
+                    seg.velocity[a][k] += shift;
                 }
             }
         }

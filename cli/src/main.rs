@@ -290,7 +290,7 @@ mod tests {
                 fmu: None
             }
         );
-        assert!(matches!(parse(&args("validate --config c.json")).unwrap(), Command::Validate { config, .. } if config == PathBuf::from("c.json")));
+        assert!(matches!(parse(&args("validate --config c.json")).unwrap(), Command::Validate { config, .. } if config.as_path() == std::path::Path::new("c.json")));
         assert_eq!(
             parse(&args("bench-identify --repeats 2 --out b.json")).unwrap(),
             Command::BenchIdentify { config: identify::bench::default_bench_config(), repeats: 2, out: "b.json".into() }

@@ -167,43 +167,6 @@ pub fn plot_grf(path: &Path, trial: &Trial, runs: &[Run<'_>], stances: &[Stance]
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn segments_break_at_nan_and_at_rejected_samples() {
-        let x: Vec<f64> = (0..12).map(f64::from).collect();
-        let mut y = vec![1.0; 12];
-        y[4] = f64::NAN;
-        // DECIMATE = 2: samples 0, 2, (4 NaN), 6, (8 rejected), 10
-        let s = segments(&x, &y, |k| k != 8);
-        assert_eq!(s, vec![vec![(0.0, 1.0), (2.0, 1.0)], vec![(6.0, 1.0)], vec![(10.0, 1.0)]]);
-        assert_eq!(range([1.0, f64::NAN, 3.0].into_iter()), (0.9, 3.1));
-        assert_eq!(range([f64::NAN].into_iter()), (-1.0, 1.0));
-    }
-
-    #[test]
-    fn draws_an_svg_with_measured_data_and_a_prediction() {
-        let trial = Trial::load_bundled().unwrap();
-        let mut p = Prediction::new(0, trial.len());
-        for k in 0..trial.len() {
-            let mut r = [0.0; 22];
-            r[1] = 0.9 * trial.grf.fy[k];
-            p.push(trial.time[k], r, trial.grf.in_stance[k], 0);
-        }
-        let d = std::env::temp_dir().join(format!("footcontact_cli_plot_{}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        let path = d.join("grf.svg");
-        plot_grf(&path, &trial, &[Run { label: "test run".into(), prediction: &p }], &crate::trial::STANCES).unwrap();
-        let svg = std::fs::read_to_string(&path).unwrap();
-        assert!(svg.starts_with("<svg"), "{}", &svg[..100]);
-        assert!(svg.contains("Vertical force Fy"));
-        assert!(svg.contains("test run"));
-        assert!(svg.contains("measured (force plate)"));
-        std::fs::remove_dir_all(&d).unwrap();
-    }
-}
 
 /// One line of a [`LinePanel`].
 pub struct Series {
@@ -250,4 +213,42 @@ pub fn plot_lines(path: &Path, title: &str, panels: &[LinePanel], x_label: &str)
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err(path))?;
     }
     root.present().map_err(err(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segments_break_at_nan_and_at_rejected_samples() {
+        let x: Vec<f64> = (0..12).map(f64::from).collect();
+        let mut y = vec![1.0; 12];
+        y[4] = f64::NAN;
+        // DECIMATE = 2: samples 0, 2, (4 NaN), 6, (8 rejected), 10
+        let s = segments(&x, &y, |k| k != 8);
+        assert_eq!(s, vec![vec![(0.0, 1.0), (2.0, 1.0)], vec![(6.0, 1.0)], vec![(10.0, 1.0)]]);
+        assert_eq!(range([1.0, f64::NAN, 3.0].into_iter()), (0.9, 3.1));
+        assert_eq!(range([f64::NAN].into_iter()), (-1.0, 1.0));
+    }
+
+    #[test]
+    fn draws_an_svg_with_measured_data_and_a_prediction() {
+        let trial = Trial::load_bundled().unwrap();
+        let mut p = Prediction::new(0, trial.len());
+        for k in 0..trial.len() {
+            let mut r = [0.0; 22];
+            r[1] = 0.9 * trial.grf.fy[k];
+            p.push(trial.time[k], r, trial.grf.in_stance[k], 0);
+        }
+        let d = std::env::temp_dir().join(format!("footcontact_cli_plot_{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join("grf.svg");
+        plot_grf(&path, &trial, &[Run { label: "test run".into(), prediction: &p }], &crate::trial::STANCES).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        assert!(svg.starts_with("<svg"), "{}", &svg[..100]);
+        assert!(svg.contains("Vertical force Fy"));
+        assert!(svg.contains("test run"));
+        assert!(svg.contains("measured (force plate)"));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }

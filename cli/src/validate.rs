@@ -18,7 +18,7 @@ use crate::plot;
 use crate::trial::{Stance, Trial, CALIBRATION, HELD_OUT, STANCES};
 use crate::walk::{self, FloorFit, FmuRunner, Reference, StanceStats};
 
-/// The targets on the held-out stance.
+/// The targets on the held-out stance.
 pub const TARGET_VERTICAL_PCT_OF_PEAK: f64 = 7.0;
 pub const TARGET_AP_PCT_OF_PEAK_TO_PEAK: f64 = 15.0;
 pub const TARGET_COP_CM: f64 = 2.0;

@@ -20,7 +20,7 @@ pub use table::{
     Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE, segment_code, segment_from_code,
     mobility_coordinate,
 };
-// --- issue 3: forward dynamics
+// --- forward dynamics
 pub use table::{ChainBody, DynamicsKey, InertiaPart};
 
 /// FMI model identifier: the name of the shared library in `binaries/linux64/`.

@@ -135,14 +135,13 @@ pub enum Key {
     SphereCenter(usize, Axis),
     SphereRadius(usize),
 
-    // --- issue 3: forward dynamics
+    // --- forward dynamics
     /// `mode`: contact or dynamics.
     Mode,
     /// A variable of the forward-dynamics mode.
     Dynamics(DynamicsKey),
-    // --- end issue 3
 
-    // --- issue 5: left foot, parameter file
+    // --- left foot, parameter file
     FootSide,
     ParametersFile,
 
@@ -171,7 +170,7 @@ pub fn mobility_coordinate(i: usize) -> (Segment, bool, Axis) {
     (Segment::ALL[i / 6], i % 6 >= 3, Axis::ALL[i % 3])
 }
 
-// --- issue 3: forward dynamics
+// --- forward dynamics
 /// The bodies of the forward-dynamics chain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ChainBody {
@@ -322,7 +321,6 @@ pub const FORMULATION: Enumeration = Enumeration {
         (2, "natural", "Natural (fully Cartesian) coordinates of shank, hindfoot and toes, index-3 augmented Lagrangian (the general multibody formulation, the reference)"),
     ],
 };
-// --- end issue 3
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
@@ -500,7 +498,7 @@ pub const UP_AXIS: Enumeration = Enumeration {
     items: &[(2, "y", "Y up (OpenSim)"), (3, "z", "Z up (MuJoCo, Modelica, the foot-model paper)")],
 };
 
-// --- issue 5: left foot
+// --- left foot
 pub const FOOT_SIDE: Enumeration = Enumeration {
     name: "FootSide",
     description: "Which foot the instance models",
@@ -509,7 +507,6 @@ pub const FOOT_SIDE: Enumeration = Enumeration {
         (2, "left", "Left foot: the sphere set mirrored across the sagittal plane (segment z negated), in the same ground frame (lateral axis Z to the subject's right, as OpenSim)"),
     ],
 };
-// --- end issue 5
 
 pub fn enumerations() -> [&'static Enumeration; 7] {
     [&UP_AXIS, &NORMAL_LAW, &FRICTION_LAW, &DAMPING_MODEL, &FOOT_SIDE, &MODE, &FORMULATION]
@@ -632,7 +629,7 @@ impl Builder {
     }
 }
 
-// --- issue 3: forward dynamics
+// --- forward dynamics
 /// The variables of the forward-dynamics mode. Defaults: the bundled subject's chain
 /// (`foot_chain_right.json`) and the foot-model paper's segments (masses as printed, inertias
 /// read as 1e-3 kg m2, the subject's centres of mass; see `physics/src/dynamics/presets.rs`).
@@ -756,7 +753,6 @@ pub const CHAIN_DEFAULTS: ChainDefaults = ChainDefaults {
     coms: [[0.0, -0.1867, 0.0], [0.1, 0.03, 0.0], [0.0346, 0.006, -0.0175]],
     inertias: [8.230e-3, 2.250e-3, 0.471e-3],
 };
-// --- end issue 3
 
 fn build() -> Vec<Variable> {
     use Causality::*;
@@ -956,11 +952,10 @@ fn build() -> Vec<Variable> {
             .display_unit = Some("mm");
     }
 
-    // --- issue 3: forward dynamics (mode = dynamics)
+    // --- forward dynamics (mode = dynamics)
     dynamics_variables(&mut b);
-    // --- end issue 3
 
-    // --- issue 5: left foot, parameter file
+    // --- left foot, parameter file
     b.enum_parameter("foot.side", Key::FootSide, &FOOT_SIDE, 1, "Which foot: 1 = right (default), 2 = left. Sphere sets (presets and sphere[i].center.*) are given for the right foot; on the left foot their segment z is negated (mirrored across the sagittal plane), so one parameter set serves both feet in a ground frame with Z to the subject's right (OpenSim)");
     b.push(
         "parameters.file".into(),
@@ -972,7 +967,6 @@ fn build() -> Vec<Variable> {
         None,
         "JSON parameter file ({\"parameters\": {FMU parameter name: value}}), e.g. one written by `footcontact identify`; a relative path is resolved against the FMU's resources directory. Read and checked when set. Parameters set individually take precedence over the file's values, whatever the order; \"\" = none".into(),
     );
-    // --- end issue 5
 
     // OpenSim's SmoothSphereHalfSpaceForce, with OpenSim's names and OpenSim 4.6's defaults
     // (Moco's example3DWalking sets stiffness 1e6, dissipation 2, friction 0.8/0.8/0.5, 0.2).

@@ -46,7 +46,7 @@ pub const UNITS: &[Unit] = &[
     Unit { name: "1", base: base(0, 0, 0, 0), display_units: &[] },
     Unit { name: "m", base: base(0, 1, 0, 0), display_units: &[display("mm", 1000.0)] },
     Unit { name: "m/s", base: base(0, 1, -1, 0), display_units: &[display("mm/s", 1000.0)] },
-    Unit { name: "m/s2", base: base(0, 1, -2, 0), display_units: &[] }, // issue 3: gravity
+    Unit { name: "m/s2", base: base(0, 1, -2, 0), display_units: &[] }, // gravity
     Unit { name: "rad", base: base(0, 0, 0, 1), display_units: &[display("deg", 57.295_779_513_082_32)] },
     Unit { name: "rad/s", base: base(0, 0, -1, 1), display_units: &[display("deg/s", 57.295_779_513_082_32)] },
     Unit { name: "s/m", base: base(0, -1, 1, 0), display_units: &[] },

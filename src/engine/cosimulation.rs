@@ -56,6 +56,20 @@ pub struct ContactEvent {
     pub onset: bool,
 }
 
+/// What an FMU state holds of an engine, from which [`Engine::restored`] rebuilds it.
+pub(super) struct RestoredParts<'a> {
+    pub store: VariableStore,
+    pub phase: SetPhase,
+    pub contact_state: ContactState,
+    pub input_slopes: [f64; INPUT_COUNT],
+    pub step_mean: Option<Wrenches>,
+    pub coupling_history: Option<CouplingHistory>,
+    pub time: f64,
+    pub stop_time: Option<f64>,
+    /// The dynamics mode's state values, and whether the outputs were integrated over the last step.
+    pub dynamics: Option<(&'a [f64], bool)>,
+}
+
 #[derive(Debug, Clone)]
 pub struct Engine {
     pub(super) store: VariableStore,
@@ -81,7 +95,7 @@ pub struct Engine {
     pub(super) stop_time: Option<f64>,
     /// The FMU's `resources/` directory: relative `parameters.file` paths start here.
     resource_dir: Option<PathBuf>,
-    // --- issue 3: forward dynamics
+    // --- forward dynamics
     /// The integrated chain (mode = dynamics), from `exit_initialization`.
     pub(super) dynamics: Option<DynamicsMode>,
     /// Its outputs for the current point and inputs (with `result`).
@@ -89,7 +103,6 @@ pub struct Engine {
     /// Those outputs are the integrated state's own, from the last step (not re-attached to
     /// inputs set since): what a saved state must reproduce.
     pub(super) outputs_integrated: bool,
-    // --- end issue 3
     /// The contact mode's partials at the point they were computed for (directional derivatives).
     pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
     /// Counts the evaluations of `result` for new inputs or parameters (what the cache is keyed on).
@@ -124,7 +137,7 @@ pub(super) fn inputs() -> &'static Inputs {
             keys.extend(Axis::ALL.map(|a| Key::Velocity(segment, a)));
             keys.extend(Axis::ALL.map(|a| Key::AngularVelocity(segment, a)));
         }
-        // --- issue 3: the dynamics mode's inputs, after the contact mode's 26.
+        // --- the dynamics mode's inputs, after the contact mode's 26.
         keys.extend(Axis::ALL.map(|a| Key::Dynamics(DynamicsKey::KneePosition(a))));
         keys.extend(Axis::ALL.map(|a| Key::Dynamics(DynamicsKey::KneeVelocity(a))));
         keys.extend(QuaternionPart::ALL.map(|q| Key::Dynamics(DynamicsKey::ShankOrientation(q))));
@@ -209,17 +222,8 @@ impl Engine {
 
     /// An engine with these values, rebuilt from them (the model is built again from the
     /// parameters); used when an FMU state is restored.
-    pub(super) fn restored(
-        store: VariableStore,
-        phase: SetPhase,
-        contact_state: ContactState,
-        input_slopes: [f64; INPUT_COUNT],
-        step_mean: Option<Wrenches>,
-        coupling_history: Option<CouplingHistory>,
-        time: f64,
-        stop_time: Option<f64>,
-        dynamics: Option<(&[f64], bool)>,
-    ) -> Result<Engine, EngineError> {
+    pub(super) fn restored(parts: RestoredParts) -> Result<Engine, EngineError> {
+        let RestoredParts { store, phase, contact_state, input_slopes, step_mean, coupling_history, time, stop_time, dynamics } = parts;
         let model = match phase {
             SetPhase::Stepping => Some(contact_model(&store)?),
             SetPhase::Configuring => None,
@@ -307,7 +311,7 @@ impl Engine {
             }
         })?;
         self.mobility()?;
-        // --- issue 3: the chain starts from the inputs at the start time.
+        // --- the chain starts from the inputs at the start time.
         if is_dynamics(&self.store) {
             let sample = self.drive_sample()?;
             self.dynamics = Some(DynamicsMode::start(&self.store, foot_model(&self.store, model.clone())?, self.time, &sample)?);
@@ -842,7 +846,7 @@ impl Engine {
         self.time = current + step;
     }
 
-    // --- issue 3: forward dynamics
+    // --- forward dynamics
     /// The driving inputs of the dynamics mode (the last [`DRIVE_INPUTS`] inputs) as a sample.
     pub(super) fn drive_sample(&self) -> Result<DriveSample, EngineError> {
         let first = INPUT_COUNT - DRIVE_INPUTS;
@@ -904,7 +908,6 @@ impl Engine {
         self.finish_step(current, step, end_inputs);
         Ok(())
     }
-    // --- end issue 3
 
     /// u(t) + u̇ h for every input, checked finite; None when all are held.
     fn extrapolated_inputs(&self, step: f64) -> Result<Option<[f64; INPUT_COUNT]>, EngineError> {

@@ -327,6 +327,7 @@ impl Engine {
 mod tests {
     use super::*;
     use model_description::{output_depends_on_input, variables};
+    use crate::engine::cosimulation::RestoredParts;
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -380,14 +381,14 @@ mod tests {
                 let unknowns = [vr("hindfoot.force.x"), vr("hindfoot.force.y"), vr("grf.cop.x")];
                 let mut d = [0.0; 3];
                 e.directional_derivative(&unknowns, &[y], &[1.0], &mut d).unwrap();
-                let fresh = Engine::restored(e.store.clone(), e.phase, e.contact_state, e.input_slopes, e.step_mean, e.coupling_history, e.time, e.stop_time, None).unwrap();
+                let fresh = Engine::restored(RestoredParts { store: e.store.clone(), phase: e.phase, contact_state: e.contact_state, input_slopes: e.input_slopes, step_mean: e.step_mean, coupling_history: e.coupling_history, time: e.time, stop_time: e.stop_time, dynamics: None }).unwrap();
                 let mut reference = [0.0; 3];
                 let mut fresh = fresh;
                 fresh.directional_derivative(&unknowns, &[y], &[1.0], &mut reference).unwrap();
                 assert_eq!(d, reference, "law {law}: the reused partials are those of a fresh instance");
                 // The wrenches alone come from the segment Jacobians: the same numbers.
                 let mut alone = [0.0; 2];
-                let mut fresh = Engine::restored(e.store.clone(), e.phase, e.contact_state, e.input_slopes, e.step_mean, e.coupling_history, e.time, e.stop_time, None).unwrap();
+                let mut fresh = Engine::restored(RestoredParts { store: e.store.clone(), phase: e.phase, contact_state: e.contact_state, input_slopes: e.input_slopes, step_mean: e.step_mean, coupling_history: e.coupling_history, time: e.time, stop_time: e.stop_time, dynamics: None }).unwrap();
                 fresh.directional_derivative(&unknowns[..2], &[y], &[1.0], &mut alone).unwrap();
                 for (a, b) in alone.iter().zip(&d) {
                     assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "law {law}: wrench alone {a} vs with the rest {b}");

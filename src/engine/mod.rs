@@ -5,9 +5,8 @@
 mod cosimulation;
 pub mod coupling;
 mod directional;
-// --- issue 3: forward dynamics
+// --- forward dynamics
 mod dynamics_mode;
-// --- end issue 3
 mod error;
 pub mod model_builder;
 mod outputs;

@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{Anchor, ContactState, MAX_SPHERES};
 
 use super::coupling::CouplingHistory;
-use super::cosimulation::INPUT_COUNT;
+use super::cosimulation::{RestoredParts, INPUT_COUNT};
 use super::outputs::Wrenches;
 use super::variables::StoredValues;
 use super::{Engine, EngineError, SetPhase, VariableStore};
@@ -77,7 +77,7 @@ struct Common {
 enum Mode {
     /// Segment poses in: the friction anchors and the contact set of the last evaluation.
     Contact(ContactModeState),
-    // --- issue 3: forward dynamics
+    // --- forward dynamics
     /// Knee, shank and ankle in: the contact state and the integrated chain (time, step size,
     /// dissipated energies, coordinates, velocities, accelerations and multipliers; see
     /// `DynamicsSnapshot::to_values`).
@@ -219,17 +219,17 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
         return Err(error("the mobility coupling's history is not finite"));
     }
     let phase = if common.initialized { SetPhase::Stepping } else { SetPhase::Configuring };
-    Engine::restored(
+    Engine::restored(RestoredParts {
         store,
         phase,
-        ContactState { anchors, in_contact: contact.in_contact },
+        contact_state: ContactState { anchors, in_contact: contact.in_contact },
         input_slopes,
-        common.step_mean,
-        common.coupling,
-        common.time,
-        common.stop_time,
-        chain.as_ref().map(|(values, integrated)| (values.as_slice(), *integrated)),
-    )
+        step_mean: common.step_mean,
+        coupling_history: common.coupling,
+        time: common.time,
+        stop_time: common.stop_time,
+        dynamics: chain.as_ref().map(|(values, integrated)| (values.as_slice(), *integrated)),
+    })
     .map_err(|e| error(format!("its parameters do not make a valid model: {}", e.message)))
 }
 

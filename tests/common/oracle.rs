@@ -872,10 +872,8 @@ impl Model {
                     return Err(format!("fmi2LastSuccessfulTime = {t}, but the model is at {}", self.time));
                 }
             }
-            Call::GetBooleanStatus(TERMINATED) => {
-                if out.booleans[0] != 0 {
-                    return Err("fmi2Terminated = true: the foot never asks to end the simulation".into());
-                }
+            Call::GetBooleanStatus(TERMINATED) if out.booleans[0] != 0 => {
+                return Err("fmi2Terminated = true: the foot never asks to end the simulation".into());
             }
             Call::GetDirectionalDerivative { .. } | Call::GetRealOutputDerivatives { .. } => {
                 if let Some(x) = out.reals.iter().find(|x| !x.is_finite()) {

@@ -11,7 +11,7 @@ use super::objective::Objective;
 use super::{identify, load_config, stances_by_name, write_json, Overrides};
 use crate::trial::Trial;
 
-/// The budget for ~10 parameters on one stance, on 2 cores.
+/// The budget for ~10 parameters on one stance, on 2 cores.
 pub const TARGET_S: f64 = 30.0;
 
 /// `cli/config/identify-bench-10.json`.

@@ -35,7 +35,7 @@ pub const HINDFOOT_COM: [f64; 3] = [0.1, 0.03, 0.0];
 pub const TOES_COM: [f64; 3] = [0.0346, 0.006, -0.0175];
 
 /// MTP spring–damper (not printed in the paper): 25 N·m/rad and 2 N·m·s/rad, neutral at 0,
-/// the values of the comparison systems named in the issue (MuJoCo, OpenSim).
+/// the values of the comparison systems (MuJoCo, OpenSim).
 pub const PAPER_MTP: MtpJoint = MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 };
 
 fn isotropic(mass: f64, com: [f64; 3], printed: f64) -> SegmentInertia {

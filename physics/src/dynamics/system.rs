@@ -99,7 +99,7 @@ impl SystemBuilder {
         let prescribed: Vec<usize> = (0..n).filter(|&i| self.prescribed[i / 3]).collect();
         let free_mass = DMatrix::from_fn(free.len(), free.len(), |i, j| mass[(free[i], free[j])]);
         let coupling_mass = DMatrix::from_fn(free.len(), prescribed.len(), |i, j| mass[(free[i], prescribed[j])]);
-        if free.len() > 0 && free_mass.clone().cholesky().is_none() {
+        if !free.is_empty() && free_mass.clone().cholesky().is_none() {
             return Err(DynamicsError::new("the mass matrix of the free coordinates is not positive definite (a free entity carries no mass)"));
         }
         let scales = self

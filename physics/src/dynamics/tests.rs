@@ -399,9 +399,9 @@ fn stance(settings: IntegratorSettings, formulation: Formulation, first: usize, 
     let segment = |k: usize| Hermite { start: time[k], end: time[k + 1], a: trial_sample(&shank, k), b: trial_sample(&shank, k + 1) };
     let mut foot = FootDynamics::new(model, time[first], &segment(first), shank["mtp_angle"][first], shank["mtp_speed"][first]).unwrap();
     let mut stance = Stance { fy: vec![], toes_fy: vec![], mtp_angle: vec![], knee: vec![], kinetic: vec![], steps: 0 };
-    for k in first..=last {
+    for (k, &t) in time.iter().enumerate().take(last + 1).skip(first) {
         if k > first {
-            foot.advance(&segment(k - 1), time[k]).unwrap();
+            foot.advance(&segment(k - 1), t).unwrap();
         }
         let o = foot.outputs();
         stance.fy.push(o.contact.ground.force.y);
