@@ -44,6 +44,17 @@ the foot's force at the body's centre of mass (f_xz = f_y (COM − COP)_xz / (CO
 marker-based sole kinematics slip backwards while the foot brakes, so the friction law's shear
 is unreliable, while the resultant of walking's ground reactions passes close to the centre of
 mass (the inverted-pendulum picture); in single support the total fixes the shear either way.
+
+`leading_shear_weight` γ < 1 trusts that prior less on the leading foot than on the trailing one
+(their tangential prior rows weighted γ and 1; the foot's COP ahead of or behind the centre of
+mass along the direction of travel, linear over ±`ramp` in between, so the weights stay
+continuous). Measured with the plates, the trailing foot's force does point close to the centre
+of mass throughout double support (shear/normal 0.17 → 0.27 while the COM prior gives 0.18 →
+0.29 on the bundled trial), while the leading foot's starts near zero (even slightly propulsive)
+at heel strike and only turns to the COM's braking direction as it loads. With γ small the
+part of the horizontal total that the priors do not explain goes to the leading foot. The
+direction of travel is the centre of mass's horizontal velocity over the floor (the belt's
+subtracted on a treadmill); standing still it has length 0 and no foot leads.
 """
 
 from __future__ import annotations
@@ -64,6 +75,8 @@ class SolveSettings:
     w_force: float = 1e8  # w_F
     w_moment: float = 1.0  # w_M
     shear_prior: str = "contact"  # "contact" or "com"
+    leading_shear_weight: float = 1.0  # γ: the tangential prior's weight on the leading foot (1: as the trailing one)
+    ramp: float = 0.05  # m: over ±ramp about the centre of mass a foot goes from trailing to leading
 
 
 def edges(mu: float) -> np.ndarray:
@@ -100,7 +113,30 @@ def com_shear(prediction: FootPrediction, com: np.ndarray) -> np.ndarray:
     return np.array([fy * d[0] / d[1], fy, fy * d[2] / d[1]])
 
 
-def solve_sample(total_force, total_moment, feet: list[FootPrediction], settings: SolveSettings, com=None) -> list[FootLoad]:
+def tangential_weights(prediction: FootPrediction, com, heading, settings: SolveSettings) -> np.ndarray:
+    """The multipliers of a foot's prior rows (x, y, z): 1 for the vertical, and for the tangential
+    rows 1 on a trailing foot (its COP behind the centre of mass along the heading), γ on a leading
+    one, linear in between over ±ramp (continuous: no switching)."""
+    g = np.ones(3)
+    if heading is None or com is None or settings.leading_shear_weight == 1.0:
+        return g
+    ahead = float((prediction.cop - com)[[0, 2]] @ np.asarray(heading))
+    trailing = float(np.clip(0.5 - ahead / (2 * settings.ramp), 0.0, 1.0))
+    g[[0, 2]] = settings.leading_shear_weight + (1.0 - settings.leading_shear_weight) * trailing
+    return g
+
+
+def walking_heading(time, com, belt_velocity: float = 0.0, speed_scale: float = 0.2) -> np.ndarray:
+    """The direction of travel over the floor (N, 2: x, z), from the centre of mass's horizontal
+    velocity relative to the floor's surface (minus the treadmill belt's, along x). Its length is
+    1 when walking (speed ≥ speed_scale, m/s) and falls to 0 with the speed, so that standing
+    still has no leading foot."""
+    v = np.gradient(np.asarray(com), np.asarray(time), axis=0)[:, [0, 2]]
+    v[:, 0] -= belt_velocity
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), speed_scale)
+
+
+def solve_sample(total_force, total_moment, feet: list[FootPrediction], settings: SolveSettings, com=None, heading=None) -> list[FootLoad]:
     """The loads of the feet at one sample (module docstring: what is minimised and constrained).
 
     `total_moment` is about the ground origin; `com` is needed for `shear_prior` = "com"."""
@@ -131,10 +167,11 @@ def solve_sample(total_force, total_moment, feet: list[FootPrediction], settings
     for k, p in enumerate(feet):
         weight = 1.0 / np.sqrt(fy_hat[k] + settings.eps * W)
         prior = p.force if settings.shear_prior == "contact" or com is None else com_shear(p, com)
+        g = np.sqrt(tangential_weights(p, com, heading, settings))
         a = np.zeros((3, nv))
         a[:, 7 * k:7 * k + 4] = E
-        rows.append(weight * a / np.sqrt(W))
-        rhs.append(weight * scale * prior / np.sqrt(W))
+        rows.append(weight * g[:, None] * a / np.sqrt(W))
+        rhs.append(weight * g * scale * prior / np.sqrt(W))
         a = np.zeros((3, nv))
         a[:, 7 * k + 4:7 * k + 7] = np.eye(3)
         rows.append(weight * a / (L * np.sqrt(W)))
@@ -156,7 +193,7 @@ def solve_sample(total_force, total_moment, feet: list[FootPrediction], settings
     return out
 
 
-def distribute(total_force, total_moment, predictions, settings: SolveSettings, com=None) -> dict:
+def distribute(total_force, total_moment, predictions, settings: SolveSettings, com=None, heading=None) -> dict:
     """`solve_sample` over a trial. `total_force`, `total_moment`: (N, 3); `predictions`:
     {side: {"force": (N, 3), "cop": (N, 3), "free_moment": (N,)}}; `com`: (N, 3) or None.
     Returns {side: {"force", "cop", "free_moment"}} arrays."""
@@ -165,7 +202,8 @@ def distribute(total_force, total_moment, predictions, settings: SolveSettings, 
     out = {s: {"force": np.zeros((n, 3)), "cop": np.zeros((n, 3)), "free_moment": np.zeros(n)} for s in sides}
     for i in range(n):
         feet = [FootPrediction(predictions[s]["force"][i], predictions[s]["cop"][i], float(predictions[s]["free_moment"][i])) for s in sides]
-        loads = solve_sample(total_force[i], total_moment[i], feet, settings, None if com is None else com[i])
+        loads = solve_sample(total_force[i], total_moment[i], feet, settings, None if com is None else com[i],
+                             None if heading is None else heading[i])
         for s, load in zip(sides, loads):
             out[s]["force"][i] = load.force
             out[s]["cop"][i] = load.cop

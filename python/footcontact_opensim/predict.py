@@ -29,7 +29,7 @@ import numpy as np
 
 from . import (IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
                quiet_opensim, run_inverse_dynamics, write_external_loads)
-from .distribution import GRAVITY, SolveSettings, distribute
+from .distribution import GRAVITY, SolveSettings, distribute, walking_heading
 from .kinematics import CoordinateSplines, disable_muscles, evaluate, root_joint
 from .spheres import fmu_parameters, place, write_parameter_file
 from .trial import InputError, check_bodies, check_motion_covers, load_model, read_external_loads, read_motion
@@ -67,6 +67,8 @@ def arguments() -> argparse.ArgumentParser:
     ap.add_argument("--cutoff", type=float, default=6.0, help="low-pass cut-off of the coordinates (Hz; 0: none)")
     ap.add_argument("--shear-prior", choices=["com", "contact"], default="com",
                     help="prior of each foot's tangential force: pointing at the centre of mass, or the contact's friction")
+    ap.add_argument("--leading-shear-weight", type=float, default=0.1,
+                    help="γ: weight of the leading foot's shear prior relative to the trailing foot's (1: equal)")
     ap.add_argument("--moment-weight", type=float, default=1.0, help="w_M: the body's moment against the contact's COP")
     ap.add_argument("--fmu", type=Path, default=default_fmu())
     ap.add_argument("--out", type=Path, default=ROOT / "target" / "predict")
@@ -96,6 +98,8 @@ def check_file_inputs(args):
             raise InputError(f"{args.parameters}: not a parameter file (JSON with a 'parameters' object): {e}") from None
     if args.rate <= 0 or not np.isfinite(args.rate):
         raise InputError(f"--rate {args.rate}: must be a positive number")
+    if not 0.0 < args.leading_shear_weight <= 1.0:
+        raise InputError(f"--leading-shear-weight {args.leading_shear_weight}: must be in (0, 1]")
 
 
 # The contact model ------------------------------------------------------------------------------
@@ -443,10 +447,12 @@ def predict(args) -> dict:
     timings["contact_fmu"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    settings = SolveSettings(body_weight=mass * GRAVITY, shear_prior=args.shear_prior, w_moment=args.moment_weight)
+    settings = SolveSettings(body_weight=mass * GRAVITY, shear_prior=args.shear_prior, w_moment=args.moment_weight,
+                             leading_shear_weight=args.leading_shear_weight)
     prediction = {s: {"force": outputs_block(raw[s], "grf.force"), "cop": outputs_block(raw[s], "grf.cop"),
                       "free_moment": output(raw[s], "grf.free_moment")} for s in SIDES}
-    loads = distribute(kin.total_force, kin.total_moment, prediction, settings, com=kin.com)
+    loads = distribute(kin.total_force, kin.total_moment, prediction, settings, com=kin.com,
+                       heading=walking_heading(times, kin.com, args.belt_velocity))
     timings["distribution"] = time.perf_counter() - t
 
     out = Path(args.out)

@@ -13,7 +13,7 @@ import pytest
 
 import footcontact_opensim as fo
 from footcontact_opensim import predict
-from footcontact_opensim.distribution import FootPrediction, SolveSettings, distribute, solve_sample
+from footcontact_opensim.distribution import FootPrediction, SolveSettings, distribute, solve_sample, walking_heading
 from footcontact_opensim.kinematics import CoordinateSplines, disable_muscles, evaluate
 from footcontact_opensim.trial import Motion
 
@@ -65,6 +65,58 @@ def test_double_support_recovers_the_true_split_from_a_contact_that_splits_right
     loads = solve_sample(force, moment, preds, SolveSettings(BW, shear_prior="com"), com=com)
     for got, t in zip(loads, (trail, lead)):
         np.testing.assert_allclose(got.force, t["force"], atol=0.05)
+
+
+def test_double_support_gives_what_the_priors_miss_to_the_leading_foot():
+    """The trailing foot's force points at the centre of mass, the leading foot's (just after heel
+    strike) has no shear: with the leading foot's shear prior weighted γ the trailing foot keeps
+    its force to within the share γ predicts, with γ = 1 it takes a share of the miss by its load;
+    the roles follow the direction of travel, not the order of the feet."""
+    com = np.array([0.35, 0.9, 0.0])
+    trail_cop, lead_cop = np.array([0.05, 0.0, -0.09]), np.array([0.70, 0.0, 0.10])
+    d = com - trail_cop
+    trail_f = 600.0 * np.array([d[0] / d[1], 1.0, d[2] / d[1]])
+    lead_f = np.array([0.0, 250.0, 0.0])
+    force = trail_f + lead_f
+    moment = np.cross(trail_cop, trail_f) + np.cross(lead_cop, lead_f)
+    preds = [FootPrediction(np.array([0.0, 0.6 * f[1], 0.0]), c.copy(), 0.0) for f, c in ((trail_f, trail_cop), (lead_f, lead_cop))]
+    miss = np.linalg.norm(com_prior_of(lead_f, lead_cop, com)[[0, 2]])  # the leading foot's prior error
+    errors = {}
+    for gamma in (1.0, 0.1):
+        for heading, order in ((np.array([1.0, 0.0]), (0, 1)), (np.array([-1.0, 0.0]), (1, 0))):
+            if heading[0] < 0:  # the same feet walking the other way: mirror x, swap which one leads
+                p = [FootPrediction(q.force * [1, 1, 1], q.cop * [-1, 1, 1], 0.0) for q in preds][::-1]
+                f_total, m_total, c = force * [-1, 1, 1], (moment * [1, -1, -1]), com * [-1, 1, 1]
+                truth = [trail_f * [-1, 1, 1], lead_f * [-1, 1, 1]][::-1]
+            else:
+                p, f_total, m_total, c, truth = preds, force, moment, com, [trail_f, lead_f]
+            loads = solve_sample(f_total, m_total, p, SolveSettings(BW, shear_prior="com", leading_shear_weight=gamma), com=c,
+                                 heading=heading)
+            np.testing.assert_allclose(sum(l_.force for l_ in loads), f_total, atol=0.05)
+            trailing = order[0]
+            errors[gamma, heading[0]] = np.linalg.norm((loads[trailing].force - truth[trailing])[[0, 2]])
+    for h in (1.0, -1.0):
+        share = {g: 600.0 / (600.0 + 250.0 / g) for g in (1.0, 0.1)}  # the trailing foot's share of the miss
+        assert errors[0.1, h] == pytest.approx(share[0.1] * miss, rel=0.05, abs=0.5), errors
+        assert errors[1.0, h] == pytest.approx(share[1.0] * miss, rel=0.05), errors
+        assert errors[0.1, h] < 0.3 * errors[1.0, h]
+
+
+def com_prior_of(force, cop, com):
+    d = com - cop
+    return force[1] * np.array([d[0] / d[1], 1.0, d[2] / d[1]])
+
+
+def test_walking_heading_is_the_travel_over_the_floor():
+    t = np.linspace(0.0, 1.0, 101)
+    walk = np.stack([1.3 * t, 0.9 + 0 * t, 0.1 * t], axis=1)
+    h = walking_heading(t, walk)
+    np.testing.assert_allclose(np.linalg.norm(h, axis=1), 1.0, rtol=1e-9)
+    assert h[50, 0] == pytest.approx(1.3 / np.hypot(1.3, 0.1))
+    # On a treadmill (belt at -1.2 m/s along x) a centre of mass at rest walks forward.
+    np.testing.assert_allclose(walking_heading(t, walk * [0, 1, 0], belt_velocity=-1.2)[50], [1.0, 0.0], atol=1e-12)
+    # Standing still: no direction, so no foot leads.
+    np.testing.assert_allclose(walking_heading(t, walk * [0.01, 1, 0]), 0.0, atol=0.07)
 
 
 def test_the_split_is_continuous_and_keeps_friction_and_unilateral_contact():
@@ -195,6 +247,8 @@ def test_prediction_on_the_bundled_trial_keeps_the_total_and_beats_the_plates_re
         assert res[c]["predicted_loads"] < 0.1 * res[c]["measured_loads"], c
     e = summary["grf"]["r stance 1"]
     assert e["vertical_rms_pct_peak"] < 8.0 and e["cop_rms_cm"] < 3.0, e
+    # The leading foot's weaker shear prior: 8.9 % here, 10.6 % with it weighted as the trailing one's.
+    assert e["ap_rms_pct_p2p"] < 10.0, e
 
 
 def test_written_external_loads_load_in_opensim_and_move_with_their_data(short_run, tmp_path):
@@ -248,6 +302,7 @@ def bad_cases(tmp_path):
         (["--right", "calcn_r,toe_r"], "subject_walk_scaled.osim: no body 'toe_r' (foot r)"),
         (["--loads", str(xml)], "grf_walk.mot: no column 'ground_force_left_vx'"),
         (["--floor-height", "low"], "--floor-height 'low'"),
+        (["--leading-shear-weight", "0"], "--leading-shear-weight 0.0: must be in (0, 1]"),
     ]
 
 
