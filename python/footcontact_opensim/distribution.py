@@ -45,6 +45,14 @@ marker-based sole kinematics slip backwards while the foot brakes, so the fricti
 is unreliable, while the resultant of walking's ground reactions passes close to the centre of
 mass (the inverted-pendulum picture); in single support the total fixes the shear either way.
 
+`progression_prior` (the COP prior of a second pass): walking's COP rolls from the heel to the
+toes at a nearly constant speed over each stance, while both of its estimates above (the contact's
+COP from marker-based sole kinematics, the body's moment from accelerations) err by 2–3 cm in
+slow excursions of their own (the contact's COP runs ahead at loading response when the midfoot
+spheres touch early). The second pass replaces the contact's COP ĉ_k in the prior by the
+straight line in time (least squares, weighted by the vertical force) through the first pass's
+COP over each stance of the foot; the body's moment and the total weigh in again as before.
+
 `leading_shear_weight` γ < 1 trusts that prior less on the leading foot than on the trailing one
 (their tangential prior rows weighted γ and 1; the foot's COP ahead of or behind the centre of
 mass along the direction of travel, linear over ±`ramp` in between, so the weights stay
@@ -208,4 +216,27 @@ def distribute(total_force, total_moment, predictions, settings: SolveSettings, 
             out[s]["force"][i] = load.force
             out[s]["cop"][i] = load.cop
             out[s]["free_moment"][i] = load.free_moment
+    return out
+
+
+def progression_prior(time, loads: dict, predictions: dict, threshold: float, min_duration: float = 0.1) -> dict:
+    """`predictions` with each foot's COP replaced, over each stance of `loads` (f_y > `threshold`
+    for at least `min_duration`), by the straight line in time through the loads' COP (x and z,
+    least squares weighted by f_y): the heel-to-toe progression prior of a second pass (module
+    docstring). Outside the stances the contact's COP stays."""
+    time = np.asarray(time)
+    out = {s: {k: np.array(v, copy=True) for k, v in p.items()} for s, p in predictions.items()}
+    for s in predictions:
+        fy = loads[s]["force"][:, 1]
+        on = np.concatenate([[False], fy > threshold, [False]])
+        e = np.flatnonzero(np.diff(on.astype(int)))
+        for a, b in zip(e[::2], e[1::2]):
+            if time[b - 1] - time[a] < min_duration:
+                continue
+            t = time[a:b] - time[a]
+            w = np.sqrt(fy[a:b])
+            basis = np.stack([np.ones_like(t), t], axis=1)
+            for axis in (0, 2):
+                coef = np.linalg.lstsq(basis * w[:, None], loads[s]["cop"][a:b, axis] * w, rcond=None)[0]
+                out[s]["cop"][a:b, axis] = basis @ coef
     return out

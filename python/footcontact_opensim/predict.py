@@ -29,7 +29,7 @@ import numpy as np
 
 from . import (IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
                quiet_opensim, run_inverse_dynamics, write_external_loads)
-from .distribution import GRAVITY, SolveSettings, distribute, walking_heading
+from .distribution import GRAVITY, SolveSettings, distribute, progression_prior, walking_heading
 from .kinematics import CoordinateSplines, disable_muscles, evaluate, root_joint
 from .spheres import fmu_parameters, place, write_parameter_file
 from .trial import InputError, check_bodies, check_motion_covers, load_model, read_external_loads, read_motion
@@ -67,6 +67,8 @@ def arguments() -> argparse.ArgumentParser:
     ap.add_argument("--cutoff", type=float, default=6.0, help="low-pass cut-off of the coordinates (Hz; 0: none)")
     ap.add_argument("--shear-prior", choices=["com", "contact"], default="com",
                     help="prior of each foot's tangential force: pointing at the centre of mass, or the contact's friction")
+    ap.add_argument("--cop-prior", choices=["progression", "contact"], default="progression",
+                    help="prior of each foot's COP: the contact's, or (a second pass) a heel-to-toe line in time over each stance")
     ap.add_argument("--leading-shear-weight", type=float, default=0.1,
                     help="γ: weight of the leading foot's shear prior relative to the trailing foot's (1: equal)")
     ap.add_argument("--moment-weight", type=float, default=1.0, help="w_M: the body's moment against the contact's COP")
@@ -451,8 +453,11 @@ def predict(args) -> dict:
                              leading_shear_weight=args.leading_shear_weight)
     prediction = {s: {"force": outputs_block(raw[s], "grf.force"), "cop": outputs_block(raw[s], "grf.cop"),
                       "free_moment": output(raw[s], "grf.free_moment")} for s in SIDES}
-    loads = distribute(kin.total_force, kin.total_moment, prediction, settings, com=kin.com,
-                       heading=walking_heading(times, kin.com, args.belt_velocity))
+    heading = walking_heading(times, kin.com, args.belt_velocity)
+    loads = distribute(kin.total_force, kin.total_moment, prediction, settings, com=kin.com, heading=heading)
+    if args.cop_prior == "progression":
+        loads = distribute(kin.total_force, kin.total_moment, progression_prior(times, loads, prediction, STANCE_THRESHOLD), settings,
+                           com=kin.com, heading=heading)
     timings["distribution"] = time.perf_counter() - t
 
     out = Path(args.out)

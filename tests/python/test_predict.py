@@ -13,7 +13,8 @@ import pytest
 
 import footcontact_opensim as fo
 from footcontact_opensim import predict
-from footcontact_opensim.distribution import FootPrediction, SolveSettings, distribute, solve_sample, walking_heading
+from footcontact_opensim.distribution import (FootPrediction, SolveSettings, distribute, progression_prior, solve_sample,
+                                              walking_heading)
 from footcontact_opensim.kinematics import CoordinateSplines, disable_muscles, evaluate
 from footcontact_opensim.trial import Motion
 
@@ -105,6 +106,27 @@ def test_double_support_gives_what_the_priors_miss_to_the_leading_foot():
 def com_prior_of(force, cop, com):
     d = com - cop
     return force[1] * np.array([d[0] / d[1], 1.0, d[2] / d[1]])
+
+
+def test_progression_prior_is_the_stance_line_through_the_first_pass():
+    """Over each stance the COP prior becomes the force-weighted straight line in time through the
+    first pass's COP: a line comes back exactly, a slow excursion where the foot is lightly loaded
+    moves it little; outside the stances (and in a stance too short) the contact's COP stays."""
+    t = np.arange(0.0, 1.5, 0.005)
+    fy = np.where((t > 0.1) & (t < 0.8), 800.0 * np.sin(np.pi * (t - 0.1) / 0.7) + 30.0, 0.0)
+    fy[(t > 1.2) & (t < 1.25)] = 100.0  # a touch of 50 ms: not a stance
+    line = np.stack([0.1 + 0.35 * t, 0 * t, -0.17 + 0.01 * t], axis=1)
+    excursion = np.where((t > 0.1) & (t < 0.2), 0.03, 0.0)  # 3 cm ahead at loading response
+    loads = {"r": {"force": np.stack([0 * t, fy, 0 * t], axis=1), "cop": line + excursion[:, None] * [1, 0, 0]}}
+    contact = {"r": {"force": loads["r"]["force"] * 0.5, "cop": line + [0.05, 0.0, 0.0], "free_moment": 0 * t}}
+    out = progression_prior(t, {"r": {**loads["r"], "cop": line}}, contact, 20.0)["r"]["cop"]
+    stance = (fy > 20.0) & (t < 1.0)
+    np.testing.assert_allclose(out[stance], line[stance], atol=1e-9)
+    np.testing.assert_allclose(out[~stance], contact["r"]["cop"][~stance])
+    out = progression_prior(t, loads, contact, 20.0)["r"]["cop"]
+    assert np.max(np.abs(out[stance, 0] - line[stance, 0])) < 0.01  # a third of the excursion: its load is light
+    np.testing.assert_allclose(out[stance, 2], line[stance, 2], atol=1e-9)
+    assert contact["r"]["cop"][0, 0] == pytest.approx(0.15)  # the input is not modified
 
 
 def test_walking_heading_is_the_travel_over_the_floor():
