@@ -3,7 +3,8 @@ the total external wrench the motion needs and the centre of mass, at every samp
 
 Coordinates are low-passed (4th-order Butterworth, zero lag) and fitted with an interpolating
 quintic spline whose derivatives give speeds and accelerations. Each sample is set into one
-state by `setQ`/`setU` (the model's coordinates map one-to-one onto Simbody's q and u, checked),
+state by `setQ`/`setU` (each coordinate is one of Simbody's q and one u, checked; a ball joint's u
+is its angular velocity: `StateMap`),
 realised to Velocity, and read in bulk: the Frame API for the feet, `InverseDynamicsSolver` for
 the generalised forces, the root body's frame Jacobian for the wrench. No `assemble` and no
 per-coordinate `setValue` (which invalidate the state each call): IK motions satisfy the model's
@@ -65,30 +66,69 @@ class CoordinateSplines:
         self.acceleration = self.speed.derivative()
 
 
-def state_indices(model, state) -> tuple[np.ndarray, np.ndarray]:
-    """For each coordinate (CoordinateSet order) its index in the state's Q and in its U."""
+@dataclass
+class StateMap:
+    """Where the coordinates' values and speeds go in Simbody's q and u. Every coordinate has
+    its own q and u entry (`qi`, `ui`; OpenSim runs Simbody's ball and free mobilizers on Euler
+    angles, with a quaternion's fourth q slot allocated and unused). The u of a ball joint's
+    three rotations (OpenSim's body-fixed X-Y-Z angles of the child frame in the parent frame) is
+    not the angles' rates but the child's angular velocity in the parent (`balls`: those
+    coordinates' indices, in X-Y-Z order; a free joint's three rotations the same, its
+    translations are plain), expressed in the parent frame (checked against the same
+    rotations as a CustomJoint: tests/python/test_predict.py)."""
+
+    qi: np.ndarray  # (n,) q index of each coordinate
+    ui: np.ndarray  # (n,) u index of each coordinate
+    balls: list  # [coordinate indices (3)]
+
+
+def xyz_angular_velocity(angles, rates, accelerations) -> tuple[np.ndarray, np.ndarray]:
+    """Angular velocity and acceleration, in the parent frame, of body-fixed X-Y-Z angles with
+    their first and second time derivatives (each (..., 3)): w = J(a, b) θ', w' = J θ'' + J' θ'."""
+    a, b = angles[..., 0], angles[..., 1]
+    da, db = rates[..., 0], rates[..., 1]
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    zero, one = np.zeros_like(a), np.ones_like(a)
+    cols = [np.stack([one, zero, zero], -1), np.stack([zero, ca, sa], -1), np.stack([sb, -sa * cb, ca * cb], -1)]
+    dcols = [np.stack([zero, zero, zero], -1), np.stack([zero, -sa * da, ca * da], -1),
+             np.stack([cb * db, -ca * cb * da + sa * sb * db, -sa * cb * da - ca * sb * db], -1)]
+    w = sum(cols[k] * rates[..., k:k + 1] for k in range(3))
+    dw = sum(cols[k] * accelerations[..., k:k + 1] + dcols[k] * rates[..., k:k + 1] for k in range(3))
+    return w, dw
+
+
+def state_indices(model, state) -> StateMap:
+    """For each coordinate (CoordinateSet order) its q and u entry, found by setting each
+    coordinate on a copy of the state and seeing what changes."""
     import opensim as osim
 
+    name = model.getDocumentFileName()
     coords = model.getCoordinateSet()
     n = coords.getSize()
-    if state.getNQ() != n or state.getNU() != n:
-        raise InputError(
-            f"{model.getDocumentFileName()}: {state.getNQ()} q, {state.getNU()} u for {n} coordinates "
-            "(quaternion joints): not supported")
+    if state.getNU() != n:
+        raise InputError(f"{name}: {state.getNU()} u for {n} coordinates: not supported")
     probe = osim.State(state)
     qi, ui = np.empty(n, dtype=int), np.empty(n, dtype=int)
+    balls = {}
     for i in range(n):
         c = coords.get(i)
         q0, u0 = probe.getQ().to_numpy().copy(), probe.getU().to_numpy().copy()
         c.setValue(probe, c.getValue(probe) + 0.1, False)
         c.setSpeedValue(probe, c.getSpeedValue(probe) + 1.0)
-        qi[i] = int(np.argmax(np.abs(probe.getQ().to_numpy() - q0)))
-        ui[i] = int(np.argmax(np.abs(probe.getU().to_numpy() - u0)))
+        dq, du = np.abs(probe.getQ().to_numpy() - q0), np.abs(probe.getU().to_numpy() - u0)
+        if np.count_nonzero(dq > 1e-12) != 1 or np.count_nonzero(du > 1e-12) != 1:
+            raise InputError(f"{name}: coordinate '{c.getName()}' is not one q and one u (quaternion joint): not supported")
+        qi[i], ui[i] = int(np.argmax(dq)), int(np.argmax(du))
         probe.setQ(osim.Vector(q0.tolist()))
         probe.setU(osim.Vector(u0.tolist()))
+        joint = c.getJoint()
+        if joint.getConcreteClassName() in ("BallJoint", "FreeJoint") and c.getMotionType() == 1:  # rotational
+            balls.setdefault(joint.getName(), []).append(i)
     if len(set(qi)) != n or len(set(ui)) != n:
-        raise InputError(f"{model.getDocumentFileName()}: coordinates do not map one-to-one onto q and u: not supported")
-    return qi, ui
+        raise InputError(f"{name}: coordinates do not map one-to-one onto q and u: not supported")
+    if any(len(idx) != 3 for idx in balls.values()):
+        raise InputError(f"{name}: a ball or free joint without its three rotations: not supported")
+    return StateMap(qi, ui, [np.array(sorted(idx, key=lambda i: ui[i])) for idx in balls.values()])
 
 
 def root_joint(model):
@@ -125,15 +165,66 @@ def disable_muscles(model):
         return kept
 
 
+def sampled_states(model, splines: CoordinateSplines, times: np.ndarray):
+    """The model's working state and, per sample, its q, u and u' (rows), from the splines."""
+    state = model.initSystem()
+    smap = state_indices(model, state)
+    q, u, udot = splines.spline(times), splines.speed(times), splines.acceleration(times)
+    n, nq, nu = len(times), state.getNQ(), state.getNU()
+    qs, us, udots = np.zeros((n, nq)), np.zeros((n, nu)), np.zeros((n, nu))
+    qs[:, smap.qi], us[:, smap.ui], udots[:, smap.ui] = q, u, udot
+    for idx in smap.balls:
+        us[:, smap.ui[idx]], udots[:, smap.ui[idx]] = xyz_angular_velocity(q[:, idx], u[:, idx], udot[:, idx])
+    return state, smap, qs, us, udots
+
+
+def inverse_dynamics(model, splines: CoordinateSplines, times: np.ndarray, loads: dict, bodies: dict) -> dict:
+    """Inverse dynamics with external loads, for models with ball joints, whose speeds OpenSim's
+    InverseDynamicsTool takes as the rates of their coordinates (they are the angular velocity):
+    the generalised forces of `InverseDynamicsSolver` on the states of `sampled_states`, with each
+    foot's load (`loads`: {side: (N, 9) force, point, torque; ground}) applied to its body
+    (`bodies`: {side: name}). Columns named as the tool's (`<coordinate>_moment` for rotations,
+    `_force` for translations), and "time"."""
+    import opensim as osim
+
+    state, smap, qs, us, udots = sampled_states(model, splines, times)
+    coords = model.getCoordinateSet()
+    solver = osim.InverseDynamicsSolver(model)
+    body = {s: model.getBodySet().get(bodies[s]) for s in loads}
+    nb = model.getBodySet().getSize() + 1  # the mobilised bodies, ground included
+    zero = osim.Vector(state.getNU(), 0.0)
+    none = osim.VectorOfSpatialVec(nb, osim.SpatialVec(osim.Vec3(0), osim.Vec3(0)))
+    out = np.empty((len(times), coords.getSize()))
+    for k in range(len(times)):
+        state.setTime(float(times[k]))
+        state.setQ(osim.Vector(qs[k].tolist()))
+        state.setU(osim.Vector(us[k].tolist()))
+        model.realizeVelocity(state)
+        applied = osim.VectorOfSpatialVec(nb, osim.SpatialVec(osim.Vec3(0), osim.Vec3(0)))
+        for s, b in body.items():
+            f, p, tq = loads[s][k, 0:3], loads[s][k, 3:6], loads[s][k, 6:9]
+            m = np.cross(p - b.getPositionInGround(state).to_numpy(), f) + tq
+            i = int(b.getMobilizedBodyIndex())
+            old = applied.get(i)
+            applied.set(i, osim.SpatialVec(osim.Vec3(*(old.get(0).to_numpy() + m)), osim.Vec3(*(old.get(1).to_numpy() + f))))
+        # The two-argument solve includes the model's own forces (gravity, ...); the four-argument
+        # one only the forces given, so the loads' share is its difference with none given.
+        loaded = solver.solve(state, zero, zero, applied).to_numpy() - solver.solve(state, zero, zero, none).to_numpy()
+        out[k] = (solver.solve(state, osim.Vector(udots[k].tolist())).to_numpy() + loaded)[smap.ui]
+    cols = {"time": np.asarray(times)}
+    for i in range(coords.getSize()):
+        c = coords.get(i)
+        cols[f"{c.getName()}_{'force' if c.getMotionType() == 2 else 'moment'}"] = out[:, i]
+    return cols
+
+
 def evaluate(model, splines: CoordinateSplines, times: np.ndarray, feet: dict[str, tuple[str, str]]) -> TrialKinematics:
     """One pass over the samples (module docstring). `model`: as `disable_muscles` returns it."""
     import opensim as osim
 
-    state = model.initSystem()
-    qi, ui = state_indices(model, state)
+    state, smap, qs, us, udots = sampled_states(model, splines, times)
+    ui = smap.ui
     q = splines.spline(times)
-    u = splines.speed(times)
-    udot = splines.acceleration(times)
     joint, root = root_joint(model)
     root_u = []
     for k in range(6):
@@ -143,11 +234,9 @@ def evaluate(model, splines: CoordinateSplines, times: np.ndarray, feet: dict[st
     foot_bodies = {side: [bodies.get(b) for b in pair] for side, pair in feet.items()}
     matter = model.getMatterSubsystem()
     solver = osim.InverseDynamicsSolver(model)
-    n, nq = len(times), state.getNQ()
+    n = len(times)
     out_feet = {side: np.empty((n, len(INPUT_NAMES))) for side in feet}
     force, moment, com = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    qs, us, udots = np.zeros((n, nq)), np.zeros((n, nq)), np.zeros((n, nq))
-    qs[:, qi], us[:, ui], udots[:, ui] = q, u, udot
     jac = osim.Matrix()
     origin = osim.Vec3(0, 0, 0)
     mbi = root.getMobilizedBodyIndex()

@@ -30,7 +30,7 @@ import numpy as np
 from . import (IK_FILE, MODEL_FILE, OPENSIM_DIR, ROOT, SIDES, FMUFile, FootContactFMU, outputs_block, output,
                quiet_opensim, run_inverse_dynamics, write_external_loads)
 from .distribution import GRAVITY, SolveSettings, distribute, progression_prior, walking_heading
-from .kinematics import CoordinateSplines, disable_muscles, evaluate, root_joint
+from .kinematics import CoordinateSplines, disable_muscles, evaluate, inverse_dynamics, root_joint
 from .spheres import fmu_parameters, place, write_parameter_file
 from .trial import InputError, check_bodies, check_motion_covers, load_model, read_external_loads, read_motion
 
@@ -287,6 +287,34 @@ def run_id(model, coordinates: Path, loads_xml: Path | None, t0: float, t1: floa
         return run_inverse_dynamics(model, coordinates, loads_xml, t0, t1, out)
 
 
+def has_ball_joints(model) -> bool:
+    joints = model.getJointSet()
+    return any(joints.get(i).getConcreteClassName() in ("BallJoint", "FreeJoint") for i in range(joints.getSize()))
+
+
+def run_id_rows(model, splines, times, rows: dict, feet, coordinates: Path, loads_xml: Path, t0, t1, out: Path) -> dict:
+    """Inverse dynamics with the loads `rows` ({side: (N, 9)}, also written as `loads_xml`):
+    OpenSim's InverseDynamicsTool, or for a model with ball joints (whose speeds the tool takes as
+    the rates of their coordinates) `kinematics.inverse_dynamics` on the same states as the
+    prediction, written as the tool would."""
+    if not has_ball_joints(model):
+        return run_id(model, coordinates, loads_xml, t0, t1, out)
+    cols = inverse_dynamics(model, splines, times, rows, {s: feet[s][0] for s in SIDES})
+    write_table(out, cols)
+    return cols
+
+
+def write_table(path: Path, cols: dict):
+    import opensim as osim
+
+    names = [c for c in cols if c != "time"]
+    table = osim.TimeSeriesTable(osim.StdVectorDouble(list(map(float, cols["time"]))),
+                                 osim.Matrix.createFromMat(np.ascontiguousarray(np.stack([cols[c] for c in names], axis=1))),
+                                 osim.StdVectorString(names))
+    table.addTableMetaDataString("inDegrees", "no")
+    osim.STOFileAdapter.write(table, str(path))
+
+
 @contextlib.contextmanager
 def silenced_stdout():
     """File descriptor 1 to /dev/null (OpenSim's C++ writes there directly)."""
@@ -469,17 +497,20 @@ def predict(args) -> dict:
                              bodies={s: feet[s][0] for s in SIDES}, relative_data_file=True)
         coordinates = tmp / "coordinates_filtered.sto"
         write_coordinates(coordinates, kin.coordinate_names, times, kin.q)
-        id_p = run_id(model, coordinates, tmp / "grf_predicted.xml", window[0], window[1], tmp / "id_predicted.sto")
+        id_p = run_id_rows(model, splines, times, {s: load_rows(loads[s]) for s in SIDES}, feet, coordinates, tmp / "grf_predicted.xml",
+                           window[0], window[1], tmp / "id_predicted.sto")
         measured, id_m = None, None
         if measured_loads is not None:
             measured = {s: np.stack([np.interp(times, measured_loads.time, measured_loads.feet[s][:, j]) for j in range(9)], axis=1) for s in SIDES}
             ext = osim.ExternalLoads(str(measured_loads.xml), True)
             ext.setDataFileName(str(measured_loads.data.resolve()))
             ext.printToXML(str(tmp / "grf_measured.xml"))
-            id_m = run_id(model, coordinates, tmp / "grf_measured.xml", window[0], window[1], tmp / "id_measured.sto")
+            id_m = run_id_rows(model, splines, times, measured, feet, coordinates, tmp / "grf_measured.xml", window[0], window[1],
+                               tmp / "id_measured.sto")
             plates_c = consistent_plates(measured, kin.total_force)
-            id_c = run_id(model, coordinates, write_consistent_plates(tmp, times, plates_c, feet), window[0], window[1],
-                          tmp / "id_plates_consistent.sto")
+            id_c = run_id_rows(model, splines, times, plates_c, feet, coordinates, write_consistent_plates(tmp, times, plates_c, feet),
+                               window[0], window[1],
+                               tmp / "id_plates_consistent.sto")
         for s in SIDES if spheres else ():
             write_parameter_file(tmp / f"spheres_{s}.json", spheres[s], {"model": str(args.model), "motion": str(args.motion),
                                                                         "hindfoot": feet[s][0], "toes": feet[s][1], "side": s})

@@ -212,6 +212,64 @@ def pushed_simulation():
             "paths": [coords.get(i).getAbsolutePathString() for i in range(coords.getSize())]}
 
 
+def hip_variants(tmp_path, joint="hip_r", ball="BallJoint"):
+    """The bundled model with one CustomJoint's rotations made about X, Y, Z in turn, and the same
+    joint as a BallJoint (or, for the root, a FreeJoint; OpenSim's ball coordinates are body-fixed
+    X-Y-Z angles): the two models have the same poses and motions for the same coordinates, but
+    the ball joint's speeds are its angular velocity, not the angles' rates."""
+    text = fo.MODEL_FILE.read_text()
+    a = text.index(f'<CustomJoint name="{joint}">')
+    b = text.index("</CustomJoint>", a) + len("</CustomJoint>")
+    block = text[a:b]
+    st, se = block.index("<SpatialTransform>"), block.index("</SpatialTransform>") + len("</SpatialTransform>")
+    axes = block[st:se]
+    for k, axis in ((1, "1 0 0"), (2, "0 1 0"), (3, "0 0 1")):
+        i = axes.index(f'<TransformAxis name="rotation{k}">')
+        j, e = axes.index("<axis>", i), axes.index("</axis>", i)
+        axes = axes[:j] + f"<axis>{axis}</axis>" + axes[e + len("</axis>"):]
+    paths = {}
+    for kind, xml in (("custom", block[:st] + axes + block[se:]),
+                        ("ball", block[:st].replace("<CustomJoint", f"<{ball}") + block[se:].replace("</CustomJoint>", f"</{ball}>"))):
+        paths[kind] = tmp_path / f"{joint}_{kind}.osim"
+        paths[kind].write_text(text[:a] + xml + text[b:])
+    return paths
+
+
+@pytest.mark.parametrize("joint, kind", [("hip_r", "BallJoint"), ("ground_pelvis", "FreeJoint")])
+def test_a_ball_joint_gives_the_kinematics_and_total_of_the_same_rotations_as_a_custom_joint(tmp_path, joint, kind):
+    """Also a free joint at the root: its rotations as a ball joint's, its translations plain."""
+    from footcontact_opensim.trial import load_model, read_motion
+
+    out = {}
+    for kind, path in hip_variants(tmp_path, joint, kind).items():
+        model = disable_muscles(load_model(path))
+        motion = read_motion(fo.IK_FILE, model)
+        out[kind] = evaluate(model, CoordinateSplines(model, motion, 6.0), np.arange(0.5, 1.0, 0.01), FEET)
+    assert model.getWorkingState().getNQ() == model.getWorkingState().getNU() + 1  # the ball's unused quaternion slot
+    for side in FEET:  # the right foot hangs from the ball joint: positions, orientations, velocities
+        np.testing.assert_allclose(out["ball"].feet[side], out["custom"].feet[side], atol=1e-9)
+    assert np.ptp(out["ball"].feet["r"][:, 20:26], axis=0).min() > 0.1  # the toes' velocities move
+    np.testing.assert_allclose(out["ball"].total_force, out["custom"].total_force, atol=1e-6)
+    np.testing.assert_allclose(out["ball"].total_moment, out["custom"].total_moment, atol=1e-6)
+
+
+def test_prediction_with_a_ball_joint_gives_the_loads_and_moments_of_the_custom_joint(fmu_path, tmp_path):
+    """End to end: the same loads, and the same knee and ankle moments (for a ball joint the ID is
+    the package's own, OpenSim's tool taking the ball's speeds as its angles' rates)."""
+    out = {}
+    for kind, path in hip_variants(tmp_path).items():
+        assert predict.main(["--fmu", fmu_path, "--model", str(path), "--start", "0.45", "--stop", "1.0", "--out",
+                             str(tmp_path / kind), "--no-plot"]) == 0
+        out[kind] = {f: fo.read_sto(tmp_path / kind / f) for f in ("grf_predicted.mot", "id_predicted.sto", "id_measured.sto")}
+    for f, cols in (("grf_predicted.mot", ["ground_force_r_vy", "ground_force_r_px", "ground_force_l_vx"]),
+                    ("id_predicted.sto", ["knee_angle_r_moment", "ankle_angle_r_moment", "knee_angle_l_moment", "pelvis_tilt_moment"]),
+                    ("id_measured.sto", ["knee_angle_r_moment", "ankle_angle_r_moment"])):
+        a, b = out["ball"][f], out["custom"][f]
+        for c in cols:
+            assert np.ptp(b[c]) > 1.0, (f, c)
+            np.testing.assert_allclose(a[c], np.interp(a["time"], b["time"], b[c]), atol=0.02 * np.ptp(b[c]), err_msg=f"{f} {c}")
+
+
 def test_total_wrench_of_a_forward_simulation_with_a_known_force(pushed_simulation):
     """The total external wrench the tool computes from the simulated motion is the applied
     force and its moment."""
