@@ -524,7 +524,7 @@ def predict(args) -> dict:
             "feet": feet, "window_s": list(window), "rate_Hz": args.rate, "samples": n, "cutoff_Hz": args.cutoff,
             "model_mass_kg": mass, "coordinates_not_in_motion": splines.missing,
             "spheres": "FMU (default or parameter file)" if spheres is None else {s: spheres[s] for s in SIDES},
-            "floor": floor, "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
+            "floor": floor, "settings": {**{k: getattr(settings, k) for k in settings.__dataclass_fields__}, "cop_prior": args.cop_prior},
         }
         root_forces, root_moments = root_columns(model)
         summary["total_force_kept_N_rms"] = rms(sum(loads[s]["force"] for s in SIDES) - kin.total_force)
