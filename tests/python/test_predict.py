@@ -13,7 +13,8 @@ import pytest
 
 import footcontact_opensim as fo
 from footcontact_opensim import predict
-from footcontact_opensim.distribution import FootPrediction, SolveSettings, distribute, solve_sample
+from footcontact_opensim.distribution import (FootPrediction, SolveSettings, distribute, progression_prior, solve_sample,
+                                              walking_heading)
 from footcontact_opensim.kinematics import CoordinateSplines, disable_muscles, evaluate
 from footcontact_opensim.trial import Motion
 
@@ -65,6 +66,79 @@ def test_double_support_recovers_the_true_split_from_a_contact_that_splits_right
     loads = solve_sample(force, moment, preds, SolveSettings(BW, shear_prior="com"), com=com)
     for got, t in zip(loads, (trail, lead)):
         np.testing.assert_allclose(got.force, t["force"], atol=0.05)
+
+
+def test_double_support_gives_what_the_priors_miss_to_the_leading_foot():
+    """The trailing foot's force points at the centre of mass, the leading foot's (just after heel
+    strike) has no shear: with the leading foot's shear prior weighted γ the trailing foot keeps
+    its force to within the share γ predicts, with γ = 1 it takes a share of the miss by its load;
+    the roles follow the direction of travel, not the order of the feet."""
+    com = np.array([0.35, 0.9, 0.0])
+    trail_cop, lead_cop = np.array([0.05, 0.0, -0.09]), np.array([0.70, 0.0, 0.10])
+    d = com - trail_cop
+    trail_f = 600.0 * np.array([d[0] / d[1], 1.0, d[2] / d[1]])
+    lead_f = np.array([0.0, 250.0, 0.0])
+    force = trail_f + lead_f
+    moment = np.cross(trail_cop, trail_f) + np.cross(lead_cop, lead_f)
+    preds = [FootPrediction(np.array([0.0, 0.6 * f[1], 0.0]), c.copy(), 0.0) for f, c in ((trail_f, trail_cop), (lead_f, lead_cop))]
+    miss = np.linalg.norm(com_prior_of(lead_f, lead_cop, com)[[0, 2]])  # the leading foot's prior error
+    errors = {}
+    for gamma in (1.0, 0.1):
+        for heading, order in ((np.array([1.0, 0.0]), (0, 1)), (np.array([-1.0, 0.0]), (1, 0))):
+            if heading[0] < 0:  # the same feet walking the other way: mirror x, swap which one leads
+                p = [FootPrediction(q.force * [1, 1, 1], q.cop * [-1, 1, 1], 0.0) for q in preds][::-1]
+                f_total, m_total, c = force * [-1, 1, 1], (moment * [1, -1, -1]), com * [-1, 1, 1]
+                truth = [trail_f * [-1, 1, 1], lead_f * [-1, 1, 1]][::-1]
+            else:
+                p, f_total, m_total, c, truth = preds, force, moment, com, [trail_f, lead_f]
+            loads = solve_sample(f_total, m_total, p, SolveSettings(BW, shear_prior="com", leading_shear_weight=gamma), com=c,
+                                 heading=heading)
+            np.testing.assert_allclose(sum(l_.force for l_ in loads), f_total, atol=0.05)
+            trailing = order[0]
+            errors[gamma, heading[0]] = np.linalg.norm((loads[trailing].force - truth[trailing])[[0, 2]])
+    for h in (1.0, -1.0):
+        share = {g: 600.0 / (600.0 + 250.0 / g) for g in (1.0, 0.1)}  # the trailing foot's share of the miss
+        assert errors[0.1, h] == pytest.approx(share[0.1] * miss, rel=0.05, abs=0.5), errors
+        assert errors[1.0, h] == pytest.approx(share[1.0] * miss, rel=0.05), errors
+        assert errors[0.1, h] < 0.3 * errors[1.0, h]
+
+
+def com_prior_of(force, cop, com):
+    d = com - cop
+    return force[1] * np.array([d[0] / d[1], 1.0, d[2] / d[1]])
+
+
+def test_progression_prior_is_the_stance_line_through_the_first_pass():
+    """Over each stance the COP prior becomes the force-weighted straight line in time through the
+    first pass's COP: a line comes back exactly, a slow excursion where the foot is lightly loaded
+    moves it little; outside the stances (and in a stance too short) the contact's COP stays."""
+    t = np.arange(0.0, 1.5, 0.005)
+    fy = np.where((t > 0.1) & (t < 0.8), 800.0 * np.sin(np.pi * (t - 0.1) / 0.7) + 30.0, 0.0)
+    fy[(t > 1.2) & (t < 1.25)] = 100.0  # a touch of 50 ms: not a stance
+    line = np.stack([0.1 + 0.35 * t, 0 * t, -0.17 + 0.01 * t], axis=1)
+    excursion = np.where((t > 0.1) & (t < 0.2), 0.03, 0.0)  # 3 cm ahead at loading response
+    loads = {"r": {"force": np.stack([0 * t, fy, 0 * t], axis=1), "cop": line + excursion[:, None] * [1, 0, 0]}}
+    contact = {"r": {"force": loads["r"]["force"] * 0.5, "cop": line + [0.05, 0.0, 0.0], "free_moment": 0 * t}}
+    out = progression_prior(t, {"r": {**loads["r"], "cop": line}}, contact, 20.0)["r"]["cop"]
+    stance = (fy > 20.0) & (t < 1.0)
+    np.testing.assert_allclose(out[stance], line[stance], atol=1e-9)
+    np.testing.assert_allclose(out[~stance], contact["r"]["cop"][~stance])
+    out = progression_prior(t, loads, contact, 20.0)["r"]["cop"]
+    assert np.max(np.abs(out[stance, 0] - line[stance, 0])) < 0.01  # a third of the excursion: its load is light
+    np.testing.assert_allclose(out[stance, 2], line[stance, 2], atol=1e-9)
+    assert contact["r"]["cop"][0, 0] == pytest.approx(0.15)  # the input is not modified
+
+
+def test_walking_heading_is_the_travel_over_the_floor():
+    t = np.linspace(0.0, 1.0, 101)
+    walk = np.stack([1.3 * t, 0.9 + 0 * t, 0.1 * t], axis=1)
+    h = walking_heading(t, walk)
+    np.testing.assert_allclose(np.linalg.norm(h, axis=1), 1.0, rtol=1e-9)
+    assert h[50, 0] == pytest.approx(1.3 / np.hypot(1.3, 0.1))
+    # On a treadmill (belt at -1.2 m/s along x) a centre of mass at rest walks forward.
+    np.testing.assert_allclose(walking_heading(t, walk * [0, 1, 0], belt_velocity=-1.2)[50], [1.0, 0.0], atol=1e-12)
+    # Standing still: no direction, so no foot leads.
+    np.testing.assert_allclose(walking_heading(t, walk * [0.01, 1, 0]), 0.0, atol=0.07)
 
 
 def test_the_split_is_continuous_and_keeps_friction_and_unilateral_contact():
@@ -138,6 +212,64 @@ def pushed_simulation():
             "paths": [coords.get(i).getAbsolutePathString() for i in range(coords.getSize())]}
 
 
+def hip_variants(tmp_path, joint="hip_r", ball="BallJoint"):
+    """The bundled model with one CustomJoint's rotations made about X, Y, Z in turn, and the same
+    joint as a BallJoint (or, for the root, a FreeJoint; OpenSim's ball coordinates are body-fixed
+    X-Y-Z angles): the two models have the same poses and motions for the same coordinates, but
+    the ball joint's speeds are its angular velocity, not the angles' rates."""
+    text = fo.MODEL_FILE.read_text()
+    a = text.index(f'<CustomJoint name="{joint}">')
+    b = text.index("</CustomJoint>", a) + len("</CustomJoint>")
+    block = text[a:b]
+    st, se = block.index("<SpatialTransform>"), block.index("</SpatialTransform>") + len("</SpatialTransform>")
+    axes = block[st:se]
+    for k, axis in ((1, "1 0 0"), (2, "0 1 0"), (3, "0 0 1")):
+        i = axes.index(f'<TransformAxis name="rotation{k}">')
+        j, e = axes.index("<axis>", i), axes.index("</axis>", i)
+        axes = axes[:j] + f"<axis>{axis}</axis>" + axes[e + len("</axis>"):]
+    paths = {}
+    for kind, xml in (("custom", block[:st] + axes + block[se:]),
+                        ("ball", block[:st].replace("<CustomJoint", f"<{ball}") + block[se:].replace("</CustomJoint>", f"</{ball}>"))):
+        paths[kind] = tmp_path / f"{joint}_{kind}.osim"
+        paths[kind].write_text(text[:a] + xml + text[b:])
+    return paths
+
+
+@pytest.mark.parametrize("joint, kind", [("hip_r", "BallJoint"), ("ground_pelvis", "FreeJoint")])
+def test_a_ball_joint_gives_the_kinematics_and_total_of_the_same_rotations_as_a_custom_joint(tmp_path, joint, kind):
+    """Also a free joint at the root: its rotations as a ball joint's, its translations plain."""
+    from footcontact_opensim.trial import load_model, read_motion
+
+    out = {}
+    for kind, path in hip_variants(tmp_path, joint, kind).items():
+        model = disable_muscles(load_model(path))
+        motion = read_motion(fo.IK_FILE, model)
+        out[kind] = evaluate(model, CoordinateSplines(model, motion, 6.0), np.arange(0.5, 1.0, 0.01), FEET)
+    assert model.getWorkingState().getNQ() == model.getWorkingState().getNU() + 1  # the ball's unused quaternion slot
+    for side in FEET:  # the right foot hangs from the ball joint: positions, orientations, velocities
+        np.testing.assert_allclose(out["ball"].feet[side], out["custom"].feet[side], atol=1e-9)
+    assert np.ptp(out["ball"].feet["r"][:, 20:26], axis=0).min() > 0.1  # the toes' velocities move
+    np.testing.assert_allclose(out["ball"].total_force, out["custom"].total_force, atol=1e-6)
+    np.testing.assert_allclose(out["ball"].total_moment, out["custom"].total_moment, atol=1e-6)
+
+
+def test_prediction_with_a_ball_joint_gives_the_loads_and_moments_of_the_custom_joint(fmu_path, tmp_path):
+    """End to end: the same loads, and the same knee and ankle moments (for a ball joint the ID is
+    the package's own, OpenSim's tool taking the ball's speeds as its angles' rates)."""
+    out = {}
+    for kind, path in hip_variants(tmp_path).items():
+        assert predict.main(["--fmu", fmu_path, "--model", str(path), "--start", "0.45", "--stop", "1.0", "--out",
+                             str(tmp_path / kind), "--no-plot"]) == 0
+        out[kind] = {f: fo.read_sto(tmp_path / kind / f) for f in ("grf_predicted.mot", "id_predicted.sto", "id_measured.sto")}
+    for f, cols in (("grf_predicted.mot", ["ground_force_r_vy", "ground_force_r_px", "ground_force_l_vx"]),
+                    ("id_predicted.sto", ["knee_angle_r_moment", "ankle_angle_r_moment", "knee_angle_l_moment", "pelvis_tilt_moment"]),
+                    ("id_measured.sto", ["knee_angle_r_moment", "ankle_angle_r_moment"])):
+        a, b = out["ball"][f], out["custom"][f]
+        for c in cols:
+            assert np.ptp(b[c]) > 1.0, (f, c)
+            np.testing.assert_allclose(a[c], np.interp(a["time"], b["time"], b[c]), atol=0.02 * np.ptp(b[c]), err_msg=f"{f} {c}")
+
+
 def test_total_wrench_of_a_forward_simulation_with_a_known_force(pushed_simulation):
     """The total external wrench the tool computes from the simulated motion is the applied
     force and its moment."""
@@ -195,6 +327,8 @@ def test_prediction_on_the_bundled_trial_keeps_the_total_and_beats_the_plates_re
         assert res[c]["predicted_loads"] < 0.1 * res[c]["measured_loads"], c
     e = summary["grf"]["r stance 1"]
     assert e["vertical_rms_pct_peak"] < 8.0 and e["cop_rms_cm"] < 3.0, e
+    # The leading foot's weaker shear prior: 8.9 % here, 10.6 % with it weighted as the trailing one's.
+    assert e["ap_rms_pct_p2p"] < 10.0, e
 
 
 def test_written_external_loads_load_in_opensim_and_move_with_their_data(short_run, tmp_path):
@@ -248,6 +382,7 @@ def bad_cases(tmp_path):
         (["--right", "calcn_r,toe_r"], "subject_walk_scaled.osim: no body 'toe_r' (foot r)"),
         (["--loads", str(xml)], "grf_walk.mot: no column 'ground_force_left_vx'"),
         (["--floor-height", "low"], "--floor-height 'low'"),
+        (["--leading-shear-weight", "0"], "--leading-shear-weight 0.0: must be in (0, 1]"),
     ]
 
 
