@@ -130,12 +130,32 @@ impl ParameterValue {
     }
 }
 
+/// Largest parameter file read (4 MiB): an identified set is a few KiB; the limit keeps a wrong
+/// path (a large data file, a device such as /dev/zero) from being read whole into memory.
+pub const MAX_PARAMETER_FILE_BYTES: u64 = 4 * 1024 * 1024;
+
 impl ParameterFile {
     /// Reads `path` and checks every entry (name, type, range) as `fmi2Set*` would before
     /// initialisation. Errors name the file, the parameter and the value.
     pub fn load(path: &Path) -> Result<ParameterFile, EngineError> {
         let at = |message: String| EngineError::new(format!("parameters.file \"{}\": {message}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| at(format!("cannot be read: {e}")))?;
+        let metadata = std::fs::metadata(path).map_err(|e| at(format!("cannot be read: {e}")))?;
+        if !metadata.is_file() {
+            return Err(at("is not a regular file (a directory, device or pipe): not read".into()));
+        }
+        let limit = MAX_PARAMETER_FILE_BYTES;
+        let too_large = |size: u64| at(format!("is {size} bytes, larger than the limit of {limit} bytes (4 MiB) for a parameter file: not read"));
+        if metadata.len() > limit {
+            return Err(too_large(metadata.len()));
+        }
+        // Read at most one byte past the limit: the file may have grown since it was measured.
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .and_then(|file| std::io::Read::read_to_string(&mut std::io::Read::take(file, limit + 1), &mut text))
+            .map_err(|e| at(format!("cannot be read: {e}")))?;
+        if text.len() as u64 > limit {
+            return Err(too_large(text.len() as u64));
+        }
         let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| at(format!("is not valid JSON: {e}")))?;
         let top = json.as_object().ok_or_else(|| at("must be a JSON object with a \"parameters\" object".into()))?;
         if let Some(key) = top.keys().find(|k| !TOP_LEVEL_KEYS.contains(&k.as_str())) {
@@ -169,6 +189,24 @@ mod tests {
     fn error(text: &str) -> String {
         let p = write("bad.json", text);
         ParameterFile::load(&p).unwrap_err().message
+    }
+
+    #[test]
+    fn what_is_not_a_small_regular_file_is_refused_before_it_is_read() {
+        let dir = std::env::temp_dir();
+        let message = ParameterFile::load(&dir).unwrap_err().message;
+        assert!(message.contains(&dir.display().to_string()) && message.contains("not a regular file"), "{message}");
+        #[cfg(unix)]
+        {
+            let message = ParameterFile::load(Path::new("/dev/zero")).unwrap_err().message;
+            assert!(message.contains("/dev/zero") && message.contains("not a regular file"), "{message}");
+        }
+        let large = write("large.json", &format!("{{\"parameters\": {{}}}}{}", " ".repeat(MAX_PARAMETER_FILE_BYTES as usize)));
+        let message = ParameterFile::load(&large).unwrap_err().message;
+        assert!(message.contains("large.json") && message.contains(&format!("is {} bytes", MAX_PARAMETER_FILE_BYTES + 18)) && message.contains("4 MiB"), "{message}");
+        // At the limit exactly, the file is read (and valid JSON, whitespace after the object).
+        let at_limit = write("at_limit.json", &format!("{{\"parameters\": {{}}}}{}", " ".repeat(MAX_PARAMETER_FILE_BYTES as usize - 18)));
+        assert!(ParameterFile::load(&at_limit).is_ok());
     }
 
     #[test]

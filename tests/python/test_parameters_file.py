@@ -75,11 +75,16 @@ def test_a_relative_path_is_resolved_against_the_resources(model_description, un
     ("unknown-name", {"floor.hieght": -0.01}, ["unknown-name.json", "floor.hieght", "-0.01"]),
     ("out-of-range", {"floor.height": 25.0}, ["out-of-range.json", "floor.height", "25"]),
     ("wrong-type", {"spheres.preset": 3}, ["wrong-type.json", "spheres.preset", "3"]),
+    # Refused before reading: larger than the 4 MiB limit, or not a regular file at all.
+    ("too-large", "{\"parameters\": {}}" + " " * (4 * 1024 * 1024), ["too-large.json", "4194322 bytes", "4 MiB"]),
+    ("directory", "directory", ["directory.json", "not a regular file"]),
 ])
 def test_a_bad_file_is_an_error_naming_file_parameter_and_value(model_description, unzipdir, tmp_path, case, content, words):
     path = tmp_path / f"{case}.json"
     if isinstance(content, dict):
         write(path, content)
+    elif content == "directory":
+        path.mkdir()
     elif content is not None:
         path.write_text(content)
     s = Slave(model_description, unzipdir, f"bad-file-{case}")
