@@ -5,6 +5,7 @@
 //! Value reference = index of the variable in [`variables()`]. Names are the public interface.
 
 pub mod capabilities;
+pub mod enumerations;
 pub mod table;
 pub mod units;
 pub mod xml;
@@ -13,10 +14,14 @@ pub use capabilities::{
     CoSimulationCapabilities, CO_SIMULATION, DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME,
     GENERATION_TOOL, LOG_CATEGORIES,
 };
-pub use table::{enumerations, input_segment, output_depends_on_input, parameter_affects_initial_outputs};
+pub use enumerations::{
+    enumerations, Choice, DampingModelChoice, Enumeration, FootSideChoice, FormulationChoice, FrictionLawChoice, ModeChoice,
+    NormalLawChoice, UpAxisChoice,
+};
+pub use table::{input_segment, output_depends_on_input, parameter_affects_initial_outputs};
 
 pub use table::{
-    variables, Axis, Causality, Enumeration, Initial, Key, QuaternionPart, Segment, Start,
+    variables, Axis, Causality, Initial, Key, QuaternionPart, Segment, Start,
     Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE, segment_code, segment_from_code,
     mobility_coordinate,
 };
@@ -39,7 +44,7 @@ pub fn guid() -> String {
         canonical.push_str(&v.canonical_line());
         canonical.push('\n');
     }
-    for e in table::enumerations() {
+    for e in enumerations() {
         canonical.push_str(&format!("{e:?}\n"));
     }
     let namespace = uuid::Uuid::NAMESPACE_URL;

@@ -4,6 +4,8 @@
 //! meaning instead of on numbers.
 
 use std::fmt::Write as _;
+
+use crate::enumerations::{Enumeration, DAMPING_MODEL, FOOT_SIDE, FORMULATION, FRICTION_LAW, MODE, NORMAL_LAW, UP_AXIS};
 use std::sync::OnceLock;
 
 /// Largest sphere set the FMU carries (per-sphere variables exist for 1..=MAX_SPHERES).
@@ -304,23 +306,7 @@ pub fn parameter_affects_initial_outputs(parameter: Key) -> bool {
     !matches!(parameter, Key::MaxSubstep | Key::CouplingMobility(..) | Key::Dynamics(DynamicsKey::MaxStep | DynamicsKey::Tolerance))
 }
 
-pub const MODE: Enumeration = Enumeration {
-    name: "Mode",
-    description: "What the FMU computes",
-    items: &[
-        (1, "contact", "Contact: hindfoot and toes poses in, contact wrenches out"),
-        (2, "dynamics", "Forward dynamics (foot-model paper): knee point, shank orientation and ankle angle in; the toes integrated about the MTP on its spring-damper; contact wrenches, MTP angle, knee load out"),
-    ],
-};
 
-pub const FORMULATION: Enumeration = Enumeration {
-    name: "Formulation",
-    description: "Coordinates the forward dynamics integrates",
-    items: &[
-        (1, "minimal", "The MTP angle alone: one scalar equation of motion of the toes about the MTP axis (fast)"),
-        (2, "natural", "Natural (fully Cartesian) coordinates of shank, hindfoot and toes, index-3 augmented Lagrangian (the general multibody formulation, the reference)"),
-    ],
-};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
@@ -403,13 +389,6 @@ pub enum Start {
     String(&'static str),
 }
 
-/// An enumeration declared in `TypeDefinitions`: (value, item name, description).
-#[derive(Debug, Clone)]
-pub struct Enumeration {
-    pub name: &'static str,
-    pub description: &'static str,
-    pub items: &'static [(i32, &'static str, &'static str)],
-}
 
 #[derive(Debug, Clone)]
 pub struct Variable {
@@ -458,59 +437,10 @@ impl Variable {
     }
 }
 
-pub const NORMAL_LAW: Enumeration = Enumeration {
-    name: "NormalLaw",
-    description: "Normal (penetration) force law",
-    items: &[
-        (1, "hunt_crossley", "Hunt-Crossley: K d^m + chi d^m d_dot (foot-model paper)"),
-        (2, "linear_spring", "Linear spring, nonlinear damping: k d + chi d^p d_dot (friction study, Eq. 1)"),
-        (3, "opensim_hertz", "OpenSim/Simbody HuntCrossleyForce: (sqrt(2)/3) E sqrt(R) d^1.5 (1 + 1.5 c d_dot)"),
-        (4, "smooth", "OpenSim/Simbody SmoothSphereHalfSpaceForce: Hertz on sqrt(d^2 + eps) and Hunt-Crossley, each switched by a tanh (smooth everywhere, acts slightly before contact)"),
-    ],
-};
 
-pub const FRICTION_LAW: Enumeration = Enumeration {
-    name: "FrictionLaw",
-    description: "Tangential (friction) force law",
-    items: &[
-        (1, "coulomb_viscous", "Coulomb + viscous, mu_c f_n + mu_d v, regularised below the transition velocity (foot-model paper)"),
-        (2, "stribeck", "Coulomb + Stribeck break-away + viscous, linear below the threshold velocity (friction study, Eq. 2)"),
-        (3, "opensim", "OpenSim/Simbody (Hollars) static, dynamic and viscous friction"),
-        (4, "elastic_anchor", "Elastic anchor: damped tangential spring to an anchor on the floor that slides beyond mu_s f_n with mu_k f_n (stateful, no creep)"),
-        (5, "smooth", "OpenSim/Simbody SmoothSphereHalfSpaceForce friction: the Hollars law on the slip speed sqrt(v^2 + eps)"),
-    ],
-};
 
-pub const DAMPING_MODEL: Enumeration = Enumeration {
-    name: "DampingModel",
-    description: "How the Hunt-Crossley hysteresis damping chi is obtained",
-    items: &[
-        (1, "direct", "chi given directly by normal.hunt_crossley.damping"),
-        (2, "hunt_crossley", "chi = 3K(1-e)/(2 v0) (Hunt and Crossley 1975)"),
-        (3, "lankarani_nikravesh", "chi = 3K(1-e^2)/(4 v0) (Lankarani and Nikravesh 1990; e near 1)"),
-        (4, "flores", "chi = 8K(1-e)/(5 e v0) (Flores et al. 2011; soft contacts)"),
-    ],
-};
 
-pub const UP_AXIS: Enumeration = Enumeration {
-    name: "UpAxis",
-    description: "The ground axis normal to the floor",
-    items: &[(2, "y", "Y up (OpenSim)"), (3, "z", "Z up (MuJoCo, Modelica, the foot-model paper)")],
-};
 
-// --- left foot
-pub const FOOT_SIDE: Enumeration = Enumeration {
-    name: "FootSide",
-    description: "Which foot the instance models",
-    items: &[
-        (1, "right", "Right foot: the sphere set as given (segment z lateral)"),
-        (2, "left", "Left foot: the sphere set mirrored across the sagittal plane (segment z negated), in the same ground frame (lateral axis Z to the subject's right, as OpenSim)"),
-    ],
-};
-
-pub fn enumerations() -> [&'static Enumeration; 7] {
-    [&UP_AXIS, &NORMAL_LAW, &FRICTION_LAW, &DAMPING_MODEL, &FOOT_SIDE, &MODE, &FORMULATION]
-}
 
 /// The table, built once per process (immutable afterwards).
 pub fn variables() -> &'static [Variable] {

@@ -29,7 +29,8 @@ use crate::capabilities::{
     CoSimulationCapabilities, CO_SIMULATION, DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME,
     GENERATION_TOOL, LOG_CATEGORIES,
 };
-use crate::table::{enumerations, Causality, Start, Variable, VariableType};
+use crate::enumerations::enumerations;
+use crate::table::{Causality, Start, Variable, VariableType};
 use crate::units::{used_units, Unit};
 use crate::{guid, variables, FMI_VERSION, MODEL_DESCRIPTION, MODEL_IDENTIFIER, MODEL_NAME};
 

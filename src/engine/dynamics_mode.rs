@@ -11,7 +11,7 @@
 //! differently from the extrapolation of the last step), then integrated to t + h. Outputs
 //! are those of the state at the end of the step; the step-averaged outputs (`*.mean_*`) are
 //! the impulse over the step / h, by the trapezoidal rule over the integrator's accepted steps.
-use model_description::{Axis, ChainBody, DynamicsKey, InertiaPart, Key, QuaternionPart, Segment};
+use model_description::{Axis, ChainBody, DynamicsKey, FormulationChoice, InertiaPart, Key, ModeChoice, QuaternionPart, Segment};
 use nalgebra::Matrix3;
 
 use crate::contact::{ContactModel, SegmentKinematics, Vec3};
@@ -21,13 +21,8 @@ use crate::dynamics::{unit_quaternion, ChainGeometry, DriveSample, Extrapolated,
 use super::outputs::Wrenches;
 use super::{EngineError, VariableStore};
 
-/// `mode` = dynamics.
-pub const DYNAMICS: i32 = 2;
-/// `dynamics.formulation` = natural.
-const NATURAL: i32 = 2;
-
 pub fn is_dynamics(store: &VariableStore) -> bool {
-    store.integer(Key::Mode) == DYNAMICS
+    matches!(store.choice(Key::Mode), Ok(ModeChoice::Dynamics))
 }
 
 fn value(store: &VariableStore, key: DynamicsKey) -> f64 {
@@ -89,7 +84,10 @@ pub fn foot_model(store: &VariableStore, contact: ContactModel) -> Result<FootMo
             tolerance: value(store, DynamicsKey::Tolerance),
             ..IntegratorSettings::default()
         },
-        formulation: if store.integer(Key::Dynamics(DynamicsKey::Formulation)) == NATURAL { Formulation::Natural } else { Formulation::Minimal },
+        formulation: match store.choice(Key::Dynamics(DynamicsKey::Formulation))? {
+            FormulationChoice::Natural => Formulation::Natural,
+            FormulationChoice::Minimal => Formulation::Minimal,
+        },
     };
     FootModel::new(parameters, contact).map_err(|e| EngineError::new(format!("mode = dynamics: {}", e.message)))
 }
@@ -260,6 +258,7 @@ pub fn output_real(key: DynamicsKey, o: &FootOutputs) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::super::{saved_state, Engine};
+    use model_description::{Choice, ModeChoice};
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -268,7 +267,7 @@ mod tests {
     /// An engine in dynamics mode: shank upright, hindfoot sole just on the floor, toes bent.
     fn dynamics_engine() -> Engine {
         let mut e = Engine::new();
-        e.set_integers(&[vr("mode")], &[super::DYNAMICS]).unwrap();
+        e.set_integers(&[vr("mode")], &[ModeChoice::Dynamics.code()]).unwrap();
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -316,7 +315,7 @@ mod tests {
         // The stateful friction law in the dynamics mode: its anchors are part of the FMU state,
         // so a restored copy continues bit-identically.
         let mut e = Engine::new();
-        e.set_integers(&[vr("mode"), vr("contact.friction_law")], &[super::DYNAMICS, 4]).unwrap();
+        e.set_integers(&[vr("mode"), vr("contact.friction_law")], &[ModeChoice::Dynamics.code(), 4]).unwrap();
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.05]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -339,7 +338,7 @@ mod tests {
         }
         // The natural coordinates take the stateless laws only, and say so.
         let mut n = Engine::new();
-        n.set_integers(&[vr("mode"), vr("contact.friction_law"), vr("dynamics.formulation")], &[super::DYNAMICS, 4, 2]).unwrap();
+        n.set_integers(&[vr("mode"), vr("contact.friction_law"), vr("dynamics.formulation")], &[ModeChoice::Dynamics.code(), 4, 2]).unwrap();
         n.setup_experiment(0.0, None).unwrap();
         let message = n.exit_initialization().unwrap_err().message;
         assert!(message.contains("elastic-anchor"), "{message}");
@@ -464,7 +463,7 @@ mod tests {
     #[test]
     fn bad_chain_parameters_and_inputs_are_named() {
         let mut e = Engine::new();
-        e.set_integers(&[vr("mode")], &[super::DYNAMICS]).unwrap();
+        e.set_integers(&[vr("mode")], &[ModeChoice::Dynamics.code()]).unwrap();
         e.set_reals(&[vr("chain.mtp_axis.x")], &[1.0]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
         let message = e.exit_initialization().unwrap_err().message;

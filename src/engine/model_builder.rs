@@ -2,7 +2,7 @@
 //! types). Range checks of single values happen when they are set; here the choices are
 //! resolved and the library checks the whole model.
 
-use model_description::{Axis, Key, MAX_SPHERES};
+use model_description::{Axis, DampingModelChoice, Segment, FootSideChoice, FrictionLawChoice, Key, NormalLawChoice, UpAxisChoice, MAX_SPHERES};
 
 use crate::contact::normal_law::hysteresis_damping;
 use crate::contact::presets::{sphere_preset, PRESET_NAMES};
@@ -17,28 +17,22 @@ fn vector(store: &VariableStore, key: impl Fn(Axis) -> Key) -> Vec3 {
 }
 
 fn floor(store: &VariableStore) -> Result<Floor, EngineError> {
-    let up = match store.integer(Key::FloorUpAxis) {
-        2 => UpAxis::Y,
-        3 => UpAxis::Z,
-        other => return Err(EngineError::new(format!("floor.up_axis = {other} is not allowed: 2 (Y up) or 3 (Z up)"))),
+    let up = match store.choice(Key::FloorUpAxis)? {
+        UpAxisChoice::Y => UpAxis::Y,
+        UpAxisChoice::Z => UpAxis::Z,
     };
     Ok(Floor { height: store.real(Key::FloorHeight), up, belt_velocity: vector(store, Key::FloorBeltVelocity) })
 }
 
 fn normal_law(store: &VariableStore) -> Result<NormalLaw, EngineError> {
-    Ok(match store.integer(Key::NormalLaw) {
-        1 => {
+    Ok(match store.choice(Key::NormalLaw)? {
+        NormalLawChoice::HuntCrossley => {
             let stiffness = store.real(Key::HuntCrossleyStiffness);
-            let model = match store.integer(Key::HuntCrossleyDampingModel) {
-                1 => DampingModel::Direct,
-                2 => DampingModel::HuntCrossley,
-                3 => DampingModel::LankaraniNikravesh,
-                4 => DampingModel::Flores,
-                other => {
-                    return Err(EngineError::new(format!(
-                        "normal.hunt_crossley.damping_model = {other} is not allowed: 1..4"
-                    )))
-                }
+            let model = match store.choice(Key::HuntCrossleyDampingModel)? {
+                DampingModelChoice::Direct => DampingModel::Direct,
+                DampingModelChoice::HuntCrossley => DampingModel::HuntCrossley,
+                DampingModelChoice::LankaraniNikravesh => DampingModel::LankaraniNikravesh,
+                DampingModelChoice::Flores => DampingModel::Flores,
             };
             NormalLaw::HuntCrossley {
                 stiffness,
@@ -52,34 +46,33 @@ fn normal_law(store: &VariableStore) -> Result<NormalLaw, EngineError> {
                 ),
             }
         }
-        2 => NormalLaw::LinearSpring {
+        NormalLawChoice::LinearSpring => NormalLaw::LinearSpring {
             stiffness: store.real(Key::LinearStiffness),
             damping: store.real(Key::LinearDamping),
             damping_exponent: store.real(Key::LinearDampingExponent),
         },
-        3 => NormalLaw::OpenSimHertz {
+        NormalLawChoice::OpensimHertz => NormalLaw::OpenSimHertz {
             modulus: store.real(Key::OpenSimStiffness),
             dissipation: store.real(Key::OpenSimDissipation),
         },
-        4 => NormalLaw::Smooth {
+        NormalLawChoice::Smooth => NormalLaw::Smooth {
             stiffness: store.real(Key::SmoothStiffness),
             dissipation: store.real(Key::SmoothDissipation),
             constant_contact_force: store.real(Key::SmoothConstantContactForce),
             hertz_smoothing: store.real(Key::SmoothHertzSmoothing),
             hunt_crossley_smoothing: store.real(Key::SmoothHuntCrossleySmoothing),
         },
-        other => return Err(EngineError::new(format!("contact.normal_law = {other} is not allowed: 1..4"))),
     })
 }
 
 fn friction_law(store: &VariableStore) -> Result<FrictionLaw, EngineError> {
-    Ok(match store.integer(Key::FrictionLaw) {
-        1 => FrictionLaw::CoulombViscous {
+    Ok(match store.choice(Key::FrictionLaw)? {
+        FrictionLawChoice::CoulombViscous => FrictionLaw::CoulombViscous {
             coulomb: store.real(Key::CoulombViscousCoulomb),
             viscous: store.real(Key::CoulombViscousViscous),
             transition_velocity: store.real(Key::CoulombViscousTransitionVelocity),
         },
-        2 => FrictionLaw::Stribeck {
+        FrictionLawChoice::Stribeck => FrictionLaw::Stribeck {
             coulomb: store.real(Key::StribeckCoulomb),
             breakaway_ratio: store.real(Key::StribeckBreakawayRatio),
             stribeck_velocity: store.real(Key::StribeckVelocity),
@@ -87,27 +80,26 @@ fn friction_law(store: &VariableStore) -> Result<FrictionLaw, EngineError> {
             viscous: store.real(Key::StribeckViscous),
             sigma: store.real(Key::StribeckSigma),
         },
-        3 => FrictionLaw::OpenSim {
+        FrictionLawChoice::Opensim => FrictionLaw::OpenSim {
             static_coefficient: store.real(Key::OpenSimStaticFriction),
             dynamic_coefficient: store.real(Key::OpenSimDynamicFriction),
             viscous_coefficient: store.real(Key::OpenSimViscousFriction),
             transition_velocity: store.real(Key::OpenSimTransitionVelocity),
         },
-        4 => FrictionLaw::ElasticAnchor(ElasticAnchor {
+        FrictionLawChoice::ElasticAnchor => FrictionLaw::ElasticAnchor(ElasticAnchor {
             static_coefficient: store.real(Key::ElasticAnchorStatic),
             kinetic_coefficient: store.real(Key::ElasticAnchorKinetic),
             stiffness: store.real(Key::ElasticAnchorStiffness),
             damping: store.real(Key::ElasticAnchorDamping),
         }),
         // OpenSim uses one constant_contact_force for the Hertz depth and the slip speed.
-        5 => FrictionLaw::Smooth {
+        FrictionLawChoice::Smooth => FrictionLaw::Smooth {
             static_coefficient: store.real(Key::SmoothStaticFriction),
             dynamic_coefficient: store.real(Key::SmoothDynamicFriction),
             viscous_coefficient: store.real(Key::SmoothViscousFriction),
             transition_velocity: store.real(Key::SmoothTransitionVelocity),
             constant_contact_force: store.real(Key::SmoothConstantContactForce),
         },
-        other => return Err(EngineError::new(format!("contact.friction_law = {other} is not allowed: 1..5"))),
     })
 }
 
@@ -131,7 +123,8 @@ fn spheres(store: &VariableStore) -> Result<Vec<Sphere>, EngineError> {
         .map(|i| {
             let code = store.integer(Key::SphereSegment(i));
             let segment = model_description::segment_from_code(code).ok_or_else(|| {
-                EngineError::new(format!("sphere[{}].segment = {code} is not allowed: 1 (hindfoot) or 2 (toes)", i + 1))
+                let allowed: Vec<String> = Segment::ALL.iter().map(|&s| format!("{} ({})", model_description::segment_code(s), s.name())).collect();
+                EngineError::new(format!("sphere[{}].segment = {code} is not allowed: {}", i + 1, allowed.join(", ")))
             })?;
             Ok(Sphere {
                 name: format!("sphere[{}]", i + 1),
@@ -145,9 +138,10 @@ fn spheres(store: &VariableStore) -> Result<Vec<Sphere>, EngineError> {
 
 /// `foot.side`: the sphere parameters describe the right foot; the left one is its mirror.
 fn foot_side(store: &VariableStore) -> Result<FootSide, EngineError> {
-    let code = store.integer(Key::FootSide);
-    FootSide::from_code(code)
-        .ok_or_else(|| EngineError::new(format!("foot.side = {code} is not allowed: 1 (right) or 2 (left)")))
+    Ok(match store.choice(Key::FootSide)? {
+        FootSideChoice::Right => FootSide::Right,
+        FootSideChoice::Left => FootSide::Left,
+    })
 }
 
 /// The contact model that the parameter values describe.

@@ -4,7 +4,7 @@
 
 use std::borrow::Borrow;
 
-use model_description::{variables, Causality, Key, Start, Variability, Variable, VariableType};
+use model_description::{value_reference_of, variables, Causality, Choice, Key, Start, Variability, Variable, VariableType};
 
 use super::parameter_file::{ParameterFile, ParameterValue};
 use super::EngineError;
@@ -128,7 +128,7 @@ impl VariableStore {
         check_settable(v, phase)?;
         check_bounds(v, f64::from(value))?;
         if let VariableType::Enumeration(name) = v.var_type {
-            let e = model_description::table::enumerations().into_iter().find(|e| e.name == name);
+            let e = model_description::enumerations().into_iter().find(|e| e.name == name);
             if let Some(e) = e {
                 if !e.items.iter().any(|item| item.0 == value) {
                     let allowed: Vec<String> = e.items.iter().map(|i| format!("{} = {}", i.0, i.1)).collect();
@@ -207,6 +207,13 @@ impl VariableStore {
 
     pub fn integer(&self, key: Key) -> i32 {
         self.integers[model_description::value_reference_of(key) as usize]
+    }
+
+    /// The enumeration parameter `key` as its table type; a code outside it (a stored value is
+    /// checked when set, so only a corrupt state has one) is an error that names the variable.
+    pub fn choice<T: Choice>(&self, key: Key) -> Result<T, EngineError> {
+        let vr = value_reference_of(key);
+        T::decode(&variables()[vr as usize].name, self.integers[vr as usize]).map_err(EngineError::new)
     }
 
     pub fn string(&self, key: Key) -> &str {

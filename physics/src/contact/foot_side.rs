@@ -16,22 +16,6 @@ pub enum FootSide {
 }
 
 impl FootSide {
-    /// Integer code of the `foot.side` parameter.
-    pub fn code(self) -> i32 {
-        match self {
-            FootSide::Right => 1,
-            FootSide::Left => 2,
-        }
-    }
-
-    pub fn from_code(code: i32) -> Option<FootSide> {
-        match code {
-            1 => Some(FootSide::Right),
-            2 => Some(FootSide::Left),
-            _ => None,
-        }
-    }
-
     /// The right-foot spheres placed on this side's segments.
     pub fn place(self, spheres: Vec<Sphere>) -> Vec<Sphere> {
         match self {
@@ -66,9 +50,5 @@ mod tests {
                 assert_eq!((l.radius, l.segment, &l.name), (r.radius, r.segment, &r.name));
             }
         }
-        for side in [FootSide::Right, FootSide::Left] {
-            assert_eq!(FootSide::from_code(side.code()), Some(side));
-        }
-        assert_eq!(FootSide::from_code(0), None);
     }
 }
