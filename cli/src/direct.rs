@@ -6,9 +6,9 @@ use std::ops::Range;
 use std::path::Path;
 
 use footcontact::contact::{ContactModel, ContactResult, ContactState, FootKinematics};
-use footcontact::engine::{segment_kinematics, ParameterSet};
+use footcontact::engine::{output_real, segment_kinematics, ParameterSet};
 
-use crate::outputs::Prediction;
+use crate::outputs::{real_outputs, Prediction, REAL_OUTPUT_COUNT};
 use crate::trial::Trial;
 
 /// The FMU's default model, with `floor.height` set when given (with the FMU's checks).
@@ -37,34 +37,13 @@ pub fn foot_kinematics(trial: &Trial, k: usize) -> Result<FootKinematics, String
     Ok(FootKinematics { hindfoot: seg("hindfoot", &i[..13])?, toes: seg("toes", &i[13..])? })
 }
 
-/// The recorded outputs of one contact result, in `REAL_OUTPUTS` order.
-pub fn real_outputs(r: &ContactResult) -> [f64; 22] {
-    let g = &r.ground;
-    let (h, t) = (&r.hindfoot, &r.toes);
-    [
-        g.force.x,
-        g.force.y,
-        g.force.z,
-        g.moment.x,
-        g.moment.y,
-        g.moment.z,
-        g.cop.x,
-        g.cop.y,
-        g.cop.z,
-        g.free_moment,
-        h.force.x,
-        h.force.y,
-        h.force.z,
-        h.moment.x,
-        h.moment.y,
-        h.moment.z,
-        t.force.x,
-        t.force.y,
-        t.force.z,
-        t.moment.x,
-        t.moment.y,
-        t.moment.z,
-    ]
+/// The recorded outputs of one contact result, in [`real_outputs`] order, as the FMU maps them.
+pub fn recorded_values(r: &ContactResult) -> [f64; REAL_OUTPUT_COUNT] {
+    let mut values = [0.0; REAL_OUTPUT_COUNT];
+    for (value, &(_, key)) in values.iter_mut().zip(real_outputs()) {
+        *value = output_real(key, r);
+    }
+    values
 }
 
 /// Evaluates `model` at every sample of `samples`; a stateful friction law (elastic anchor)
@@ -82,7 +61,7 @@ pub fn evaluate(model: &ContactModel, trial: &Trial, samples: Range<usize>) -> R
         } else {
             model.evaluate_into(&kin, &mut result);
         }
-        p.push(trial.sample_time(k), real_outputs(&result), result.ground.cop_valid, result.contacts as i32);
+        p.push(trial.sample_time(k), recorded_values(&result), result.ground.cop_valid, result.contacts as i32);
     }
     Ok(p)
 }
@@ -107,7 +86,6 @@ pub fn run(out: &Path, floor_height: Option<f64>) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::outputs::REAL_OUTPUTS;
     use crate::trial::SegmentColumns;
 
     /// The trial seen in a mirror at z = 0: positions and velocities z → −z; rotations
@@ -164,7 +142,7 @@ mod tests {
             assert!(right.contacts.iter().sum::<i32>() > 1000, "{preset}: the trial must load the foot");
             let mut worst: f64 = 0.0;
             for (r, l) in right.reals.iter().zip(&left.reals) {
-                for (i, name) in REAL_OUTPUTS.iter().enumerate() {
+                for (i, name) in real_outputs().iter().map(|(name, _)| name).enumerate() {
                     let scale = r[i].abs().max(1.0);
                     worst = worst.max((l[i] - mirror_sign(name) * r[i]).abs() / scale);
                 }
@@ -211,7 +189,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         for (k, (o, t)) in overground.reals.iter().zip(&treadmill.reals).enumerate() {
             let dt = trial.time[k] - trial.time[0];
-            for (i, name) in REAL_OUTPUTS.iter().enumerate() {
+            for (i, name) in real_outputs().iter().map(|(name, _)| name).enumerate() {
                 // Moments about the ground origin change with the origin; the COP moves with the frame.
                 let expected = match *name {
                     "grf.moment.x" | "grf.moment.y" | "grf.moment.z" => continue,

@@ -2,38 +2,39 @@
 //! FMU run (`walk`) and the direct library evaluation (`direct`).
 
 use std::path::Path;
+use std::sync::OnceLock;
 
-/// Real outputs, in column order.
-pub const REAL_OUTPUTS: [&str; 22] = [
-    "grf.force.x",
-    "grf.force.y",
-    "grf.force.z",
-    "grf.moment.x",
-    "grf.moment.y",
-    "grf.moment.z",
-    "grf.cop.x",
-    "grf.cop.y",
-    "grf.cop.z",
-    "grf.free_moment",
-    "hindfoot.force.x",
-    "hindfoot.force.y",
-    "hindfoot.force.z",
-    "hindfoot.moment.x",
-    "hindfoot.moment.y",
-    "hindfoot.moment.z",
-    "toes.force.x",
-    "toes.force.y",
-    "toes.force.z",
-    "toes.moment.x",
-    "toes.moment.y",
-    "toes.moment.z",
-];
+use model_description::{variables, Causality, Key};
+
+/// Number of Real outputs recorded (see [`real_outputs`]).
+pub const REAL_OUTPUT_COUNT: usize = 22;
+
+/// Whether a table output is one the CLI records: the ground reaction (force, moment about the
+/// origin, centre of pressure, free moment) and both segments' contact wrenches.
+fn recorded(key: Key) -> bool {
+    matches!(key, Key::GrfForce(_) | Key::GrfMoment(_) | Key::GrfCop(_) | Key::GrfFreeMoment | Key::SegmentForce(..) | Key::SegmentMoment(..))
+}
+
+/// The recorded Real outputs, in the table's order (the column order): names and keys.
+pub fn real_outputs() -> &'static [(&'static str, Key)] {
+    static OUTPUTS: OnceLock<Vec<(&'static str, Key)>> = OnceLock::new();
+    OUTPUTS.get_or_init(|| {
+        let outputs: Vec<(&'static str, Key)> = variables()
+            .iter()
+            .filter(|v| v.causality == Causality::Output && recorded(v.key))
+            .map(|v| (v.name.as_str(), v.key))
+            .collect();
+        assert_eq!(outputs.len(), REAL_OUTPUT_COUNT, "the table's recorded outputs");
+        outputs
+    })
+}
+
 pub const COP_VALID: &str = "grf.cop_valid";
 pub const CONTACTS: &str = "contacts";
 
-/// Index of a real output in [`REAL_OUTPUTS`].
+/// Index of a real output in [`real_outputs`].
 pub fn real_index(name: &str) -> usize {
-    REAL_OUTPUTS.iter().position(|n| *n == name).unwrap_or_else(|| panic!("{name} is not a recorded output"))
+    real_outputs().iter().position(|(n, _)| *n == name).unwrap_or_else(|| panic!("{name} is not a recorded output"))
 }
 
 /// Outputs at a run of consecutive trial samples, starting at sample `first`.
@@ -41,8 +42,8 @@ pub fn real_index(name: &str) -> usize {
 pub struct Prediction {
     pub first: usize,
     pub time: Vec<f64>,
-    /// One row per sample, [`REAL_OUTPUTS`] order.
-    pub reals: Vec<[f64; 22]>,
+    /// One row per sample, [`real_outputs`] order.
+    pub reals: Vec<[f64; REAL_OUTPUT_COUNT]>,
     pub cop_valid: Vec<bool>,
     pub contacts: Vec<i32>,
 }
@@ -58,7 +59,7 @@ impl Prediction {
         }
     }
 
-    pub fn push(&mut self, time: f64, reals: [f64; 22], cop_valid: bool, contacts: i32) {
+    pub fn push(&mut self, time: f64, reals: [f64; REAL_OUTPUT_COUNT], cop_valid: bool, contacts: i32) {
         self.time.push(time);
         self.reals.push(reals);
         self.cop_valid.push(cop_valid);
@@ -108,7 +109,7 @@ impl Prediction {
     pub fn write_csv(&self, path: &Path) -> Result<(), String> {
         let mut w = csv_writer(path)?;
         let mut header = vec!["time"];
-        header.extend(REAL_OUTPUTS);
+        header.extend(real_outputs().iter().map(|(name, _)| *name));
         header.push(COP_VALID);
         header.push(CONTACTS);
         write_row(&mut w, path, header.iter().map(|s| s.to_string()))?;
@@ -152,7 +153,7 @@ mod tests {
     #[test]
     fn every_recorded_output_is_an_fmu_output() {
         use model_description::{Causality, VariableType};
-        for name in REAL_OUTPUTS {
+        for &(name, _) in real_outputs() {
             let vr = model_description::value_reference(name).unwrap_or_else(|| panic!("{name}"));
             let v = &model_description::variables()[vr as usize];
             assert_eq!(v.causality, Causality::Output, "{name}");
@@ -167,12 +168,12 @@ mod tests {
     #[test]
     fn csv_round_trips_numbers_exactly() {
         let mut p = Prediction::new(3, 2);
-        let mut r = [0.0; 22];
+        let mut r = [0.0; REAL_OUTPUT_COUNT];
         r[1] = 0.1 + 0.2;
         r[2] = 1.234_567_890_123_456_7e-12;
         r[3] = -3.0e300;
         p.push(0.2015, r, true, 4);
-        p.push(0.2020, [f64::NAN; 22], false, 0);
+        p.push(0.2020, [f64::NAN; REAL_OUTPUT_COUNT], false, 0);
         let d = std::env::temp_dir().join(format!("footcontact_cli_out_{}", std::process::id()));
         let path = d.join("p.csv");
         p.write_csv(&path).unwrap();

@@ -236,7 +236,7 @@ mod tests {
         let trial = Trial::load_bundled().unwrap();
         let mut p = Prediction::new(0, trial.len());
         for k in 0..trial.len() {
-            let mut r = [0.0; 22];
+            let mut r = [0.0; crate::outputs::REAL_OUTPUT_COUNT];
             r[1] = 0.9 * trial.grf.fy[k];
             p.push(trial.time[k], r, trial.grf.in_stance[k], 0);
         }

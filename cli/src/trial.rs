@@ -83,22 +83,12 @@ pub struct Trial {
 /// The FMU input names in the order of [`Trial::inputs`]: hindfoot.* from `calcn_*`, toes.*
 /// from `toes_*`.
 pub fn input_names() -> Vec<String> {
-    let mut names = Vec::with_capacity(26);
-    for seg in ["hindfoot", "toes"] {
-        for a in ["x", "y", "z"] {
-            names.push(format!("{seg}.position.{a}"));
-        }
-        for q in ["w", "x", "y", "z"] {
-            names.push(format!("{seg}.orientation.{q}"));
-        }
-        for a in ["x", "y", "z"] {
-            names.push(format!("{seg}.velocity.{a}"));
-        }
-        for a in ["x", "y", "z"] {
-            names.push(format!("{seg}.angular_velocity.{a}"));
-        }
-    }
-    names
+    // The contact mode's inputs: the table's inputs that belong to a segment, in its order.
+    model_description::variables()
+        .iter()
+        .filter(|v| v.causality == model_description::Causality::Input && model_description::input_segment(v.key).is_some())
+        .map(|v| v.name.clone())
+        .collect()
 }
 
 /// The CSV column names of a segment (`calcn` or `toes`) in the same order.

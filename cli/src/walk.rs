@@ -10,7 +10,7 @@ use std::time::Instant;
 use fmi2_host::{self as host, status, FmuLibrary, Instance};
 use serde::Serialize;
 
-use crate::outputs::{self, csv_writer, num, write_row, Prediction, REAL_OUTPUTS};
+use crate::outputs::{self, csv_writer, num, real_outputs, write_row, Prediction, REAL_OUTPUT_COUNT};
 use crate::plot;
 use crate::stats::{self, ComponentStats, CopStats, Minimum};
 use crate::trial::{input_names, Stance, Trial, CALIBRATION, HELD_OUT, STANCES, STEP};
@@ -35,12 +35,7 @@ fn vr(name: &str) -> Result<u32, String> {
 pub fn xml_guid(dir: &Path) -> Result<String, String> {
     let path = dir.join("modelDescription.xml");
     let xml = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let start = xml
-        .find("guid=\"")
-        .map(|i| i + 6)
-        .ok_or_else(|| format!("{}: no guid attribute", path.display()))?;
-    let end = xml[start..].find('"').ok_or_else(|| format!("{}: unterminated guid", path.display()))?;
-    Ok(xml[start..start + end].to_string())
+    model_description::xml::guid_of(&xml).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// OK, or fmi2Warning (which lets the master go on; the warning is printed); anything else
@@ -90,7 +85,7 @@ impl FmuRunner {
             guid,
             resource_uri,
             input_vrs: input_names().iter().map(|n| vr(n)).collect::<Result<_, _>>()?,
-            real_vrs: REAL_OUTPUTS.iter().map(|n| vr(n)).collect::<Result<_, _>>()?,
+            real_vrs: real_outputs().iter().map(|(n, _)| vr(n)).collect::<Result<_, _>>()?,
             cop_valid_vr: vr(outputs::COP_VALID)?,
             contacts_vr: vr(outputs::CONTACTS)?,
         })
@@ -145,7 +140,7 @@ impl FmuRunner {
         check(&inst, "fmi2ExitInitializationMode", inst.exit_initialization_mode())?;
 
         let mut p = Prediction::new(samples.start, samples.len());
-        let mut reals = [0.0; 22];
+        let mut reals = [0.0; REAL_OUTPUT_COUNT];
         for k in samples.clone() {
             let t = trial.sample_time(k);
             let at = |call: &str| format!("{call} at t = {t}");
@@ -597,7 +592,7 @@ mod tests {
         let trial = Trial::load_bundled().unwrap();
         let mut p = Prediction::new(0, trial.len());
         for k in 0..trial.len() {
-            let mut r = [0.0; 22];
+            let mut r = [0.0; REAL_OUTPUT_COUNT];
             r[outputs::real_index("grf.force.x")] = trial.grf.fx[k];
             r[outputs::real_index("grf.force.y")] = trial.grf.fy[k];
             r[outputs::real_index("grf.force.z")] = trial.grf.fz[k];

@@ -48,6 +48,24 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[
     ("logContactEvents", "Log each sphere touching down on (onset) and lifting off the floor, with the time"),
 ];
 
+/// A log category, by its place in [`LOG_CATEGORIES`] (the names are written there only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogCategory {
+    Events,
+    StatusWarning,
+    StatusDiscard,
+    StatusError,
+    StatusFatal,
+    Calls,
+    ContactEvents,
+}
+
+impl LogCategory {
+    pub const fn name(self) -> &'static str {
+        LOG_CATEGORIES[self as usize].0
+    }
+}
+
 /// `<DefaultExperiment>`: the span of the bundled walking trial (0.2 s to 2.25 s, 2000 Hz).
 pub const DEFAULT_START_TIME: f64 = 0.2;
 pub const DEFAULT_STOP_TIME: f64 = 2.25;
@@ -55,3 +73,14 @@ pub const DEFAULT_STEP_SIZE: f64 = 0.0005;
 
 /// `generationTool` attribute.
 pub const GENERATION_TOOL: &str = "FootContact fmu_build";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_log_category_has_a_variant() {
+        assert_eq!(LogCategory::ContactEvents as usize + 1, LOG_CATEGORIES.len());
+        assert_eq!(LogCategory::StatusError.name(), "logStatusError");
+    }
+}

@@ -12,7 +12,7 @@ pub mod xml;
 
 pub use capabilities::{
     CoSimulationCapabilities, CO_SIMULATION, DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME,
-    GENERATION_TOOL, LOG_CATEGORIES,
+    GENERATION_TOOL, LOG_CATEGORIES, LogCategory,
 };
 pub use enumerations::{
     enumerations, Choice, DampingModelChoice, Enumeration, FootSideChoice, FormulationChoice, FrictionLawChoice, ModeChoice,

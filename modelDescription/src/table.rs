@@ -5,6 +5,9 @@
 
 use std::fmt::Write as _;
 
+use footcontact_physics::dynamics::presets::paper_segments;
+use footcontact_physics::dynamics::ChainGeometry;
+
 use crate::enumerations::{Enumeration, DAMPING_MODEL, FOOT_SIDE, FORMULATION, FRICTION_LAW, MODE, NORMAL_LAW, UP_AXIS};
 use std::sync::OnceLock;
 
@@ -583,34 +586,37 @@ fn dynamics_variables(b: &mut Builder) {
     b.input("ankle.angle".into(), d(DynamicsKey::AnkleAngle), 0.0, "rad", "mode = dynamics: ankle angle (> 0 dorsiflexion, about chain.ankle_axis)".into());
     b.input("ankle.speed".into(), d(DynamicsKey::AnkleSpeed), 0.0, "rad/s", "mode = dynamics: ankle angular speed (its input derivative is the angular acceleration)".into());
 
-    let chain = CHAIN_DEFAULTS;
+    // The defaults are the physics' own: the bundled subject's chain and the paper's segments.
+    let geometry = ChainGeometry::bundled_subject();
+    let segments = paper_segments();
+    let segments = [segments.0, segments.1, segments.2];
     let vector = |b: &mut Builder, name: &str, key: fn(Axis) -> DynamicsKey, v: [f64; 3], unit: &'static str, what: &str| {
         for a in Axis::ALL {
             b.real_parameter(&format!("{name}.{}", a.name()), Key::Dynamics(key(a)), Fixed, v[a.index()], Some(unit), Some(-10.0), Some(10.0), &format!("{what}, {} component", a.name()));
         }
     };
-    vector(b, "chain.knee_in_shank", DynamicsKey::KneeInShank, chain.knee_in_shank, "m", "Knee joint centre (the driven point) in the shank frame");
-    vector(b, "chain.ankle_in_shank", DynamicsKey::AnkleInShank, chain.ankle_in_shank, "m", "Ankle joint centre in the shank frame");
-    vector(b, "chain.ankle_axis", DynamicsKey::AnkleAxisInShank, chain.ankle_axis, "1", "Ankle axis in the shank frame (unit; positive angle by the right-hand rule)");
+    vector(b, "chain.knee_in_shank", DynamicsKey::KneeInShank, geometry.knee_in_shank.into(), "m", "Knee joint centre (the driven point) in the shank frame");
+    vector(b, "chain.ankle_in_shank", DynamicsKey::AnkleInShank, geometry.ankle_in_shank.into(), "m", "Ankle joint centre in the shank frame");
+    vector(b, "chain.ankle_axis", DynamicsKey::AnkleAxisInShank, geometry.ankle_axis_in_shank.into(), "1", "Ankle axis in the shank frame (unit; positive angle by the right-hand rule)");
     for q in QuaternionPart::ALL {
         b.real_parameter(&format!("chain.hindfoot_in_shank.{}", q.name()), d(DynamicsKey::HindfootInShank(q)), Fixed, if q == QuaternionPart::W { 1.0 } else { 0.0 }, Some("1"), Some(-1.0), Some(1.0), &format!("Hindfoot frame relative to the shank frame at ankle angle 0, unit quaternion, {} component", q.name()));
     }
-    vector(b, "chain.ankle_in_hindfoot", DynamicsKey::AnkleInHindfoot, chain.ankle_in_hindfoot, "m", "Ankle joint centre in the hindfoot frame");
-    vector(b, "chain.mtp_in_hindfoot", DynamicsKey::MtpInHindfoot, chain.mtp_in_hindfoot, "m", "MTP joint centre (the toes origin) in the hindfoot frame");
-    vector(b, "chain.mtp_axis", DynamicsKey::MtpAxisInHindfoot, chain.mtp_axis, "1", "MTP axis in the hindfoot frame (unit; positive angle: toes dorsiflexion)");
+    vector(b, "chain.ankle_in_hindfoot", DynamicsKey::AnkleInHindfoot, geometry.ankle_in_hindfoot.into(), "m", "Ankle joint centre in the hindfoot frame");
+    vector(b, "chain.mtp_in_hindfoot", DynamicsKey::MtpInHindfoot, geometry.mtp_in_hindfoot.into(), "m", "MTP joint centre (the toes origin) in the hindfoot frame");
+    vector(b, "chain.mtp_axis", DynamicsKey::MtpAxisInHindfoot, geometry.mtp_axis_in_hindfoot.into(), "1", "MTP axis in the hindfoot frame (unit; positive angle: toes dorsiflexion)");
     for q in QuaternionPart::ALL {
         b.real_parameter(&format!("chain.toes_in_hindfoot.{}", q.name()), d(DynamicsKey::ToesInHindfoot(q)), Fixed, if q == QuaternionPart::W { 1.0 } else { 0.0 }, Some("1"), Some(-1.0), Some(1.0), &format!("Toes frame relative to the hindfoot frame at MTP angle 0, unit quaternion, {} component", q.name()));
     }
     for body in ChainBody::ALL {
         let n = body.name();
         let i = body as usize;
-        b.real_parameter(&format!("{n}.mass"), d(DynamicsKey::Mass(body)), Fixed, chain.masses[i], Some("kg"), Some(0.0), Some(1000.0), &format!("Mass of the {n} (foot-model paper)"));
+        b.real_parameter(&format!("{n}.mass"), d(DynamicsKey::Mass(body)), Fixed, segments[i].mass, Some("kg"), Some(0.0), Some(1000.0), &format!("Mass of the {n} (foot-model paper)"));
         for a in Axis::ALL {
-            b.real_parameter(&format!("{n}.com.{}", a.name()), d(DynamicsKey::Com(body, a)), Fixed, chain.coms[i][a.index()], Some("m"), Some(-10.0), Some(10.0), &format!("Centre of mass of the {n} in its frame, {} component", a.name()));
+            b.real_parameter(&format!("{n}.com.{}", a.name()), d(DynamicsKey::Com(body, a)), Fixed, segments[i].com[a.index()], Some("m"), Some(-10.0), Some(10.0), &format!("Centre of mass of the {n} in its frame, {} component", a.name()));
         }
         for part in InertiaPart::ALL {
             let diagonal = matches!(part, InertiaPart::Xx | InertiaPart::Yy | InertiaPart::Zz);
-            b.real_parameter(&format!("{n}.inertia.{}", part.name()), d(DynamicsKey::Inertia(body, part)), Fixed, if diagonal { chain.inertias[i] } else { 0.0 }, Some("kg.m2"), Some(if diagonal { 0.0 } else { -1e3 }), Some(1e3), &format!("Inertia of the {n} about its centre of mass, its axes, {} component", part.name()));
+            b.real_parameter(&format!("{n}.inertia.{}", part.name()), d(DynamicsKey::Inertia(body, part)), Fixed, segments[i].inertia[part.index()], Some("kg.m2"), Some(if diagonal { 0.0 } else { -1e3 }), Some(1e3), &format!("Inertia of the {n} about its centre of mass, its axes, {} component", part.name()));
         }
     }
     b.real_parameter("mtp.stiffness", d(DynamicsKey::MtpStiffness), Fixed, 25.0, Some("N.m/rad"), Some(0.0), Some(1e6), "MTP torsional spring stiffness");
@@ -658,31 +664,6 @@ fn dynamics_variables(b: &mut Builder) {
     b.discrete_output("dynamics.steps".into(), d(DynamicsKey::Steps), VariableType::Integer, "mode = dynamics: internal integration steps since the start".into());
 }
 
-/// Start values of the chain: the bundled subject's geometry and the paper's segments.
-pub struct ChainDefaults {
-    pub knee_in_shank: [f64; 3],
-    pub ankle_in_shank: [f64; 3],
-    pub ankle_axis: [f64; 3],
-    pub ankle_in_hindfoot: [f64; 3],
-    pub mtp_in_hindfoot: [f64; 3],
-    pub mtp_axis: [f64; 3],
-    pub masses: [f64; 3],
-    pub coms: [[f64; 3]; 3],
-    /// Principal moments (isotropic, as printed, read as 1e-3 kg m2).
-    pub inertias: [f64; 3],
-}
-
-pub const CHAIN_DEFAULTS: ChainDefaults = ChainDefaults {
-    knee_in_shank: [-0.009412249466016974, -0.0041107449115833595, -0.001685507191185958],
-    ankle_in_shank: [-0.011635086131000002, -0.46517425728, 0.0],
-    ankle_axis: [-0.10501402101325395, -0.1740218363523156, 0.9791263737961489],
-    ankle_in_hindfoot: [0.059897450508054, 0.056290633584509996, -0.010192968293904],
-    mtp_in_hindfoot: [0.1788, -0.002, 0.00108],
-    mtp_axis: [0.0, 0.0, 1.0],
-    masses: [4.76, 1.33, 0.35],
-    coms: [[0.0, -0.1867, 0.0], [0.1, 0.03, 0.0], [0.0346, 0.006, -0.0175]],
-    inertias: [8.230e-3, 2.250e-3, 0.471e-3],
-};
 
 fn build() -> Vec<Variable> {
     use Causality::*;

@@ -34,6 +34,17 @@ use crate::table::{Causality, Start, Variable, VariableType};
 use crate::units::{used_units, Unit};
 use crate::{guid, variables, FMI_VERSION, MODEL_DESCRIPTION, MODEL_IDENTIFIER, MODEL_NAME};
 
+/// The `guid` attribute of a modelDescription.xml, parsed (a host checks it against the
+/// binary's before instantiating).
+pub fn guid_of(xml: &str) -> Result<String, String> {
+    #[derive(serde::Deserialize)]
+    struct Root {
+        #[serde(rename = "@guid")]
+        guid: String,
+    }
+    quick_xml::de::from_str::<Root>(xml).map(|root| root.guid).map_err(|e| format!("not an FMI 2.0 modelDescription with a guid: {e}"))
+}
+
 /// The complete `modelDescription.xml` text.
 pub fn model_description_xml() -> String {
     let doc = document();
@@ -565,6 +576,12 @@ fn model_structure() -> ModelStructure {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_guid_read_back_from_the_xml_is_the_tables() {
+        assert_eq!(super::guid_of(&super::model_description_xml()).unwrap(), crate::guid());
+        assert!(super::guid_of("<fmiModelDescription fmiVersion=\"2.0\"/>").is_err());
+    }
+
     use super::*;
     use quick_xml::events::Event;
     use quick_xml::Reader;

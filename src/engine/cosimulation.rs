@@ -24,7 +24,7 @@ use std::borrow::Borrow;
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
-use model_description::{Axis, Causality, DynamicsKey, Key, QuaternionPart, Segment, VariableType, Variability};
+use model_description::{Causality, DynamicsKey, Key, Segment, VariableType, Variability};
 
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
 use crate::dynamics::{DriveSample, FootOutputs};
@@ -115,13 +115,13 @@ impl Default for Engine {
     }
 }
 
-/// Number of Real inputs: 13 kinematic values per segment.
-/// Number of Real inputs: 13 kinematic values per segment (contact mode), then the 15 driving
-/// values of the dynamics mode.
+/// Number of the table's Real inputs (13 kinematic values per segment for the contact mode, then
+/// the 15 driving values of the dynamics mode): the size of the engine's input arrays; checked
+/// against the table where the inputs are first listed.
 pub const INPUT_COUNT: usize = 41;
 
-/// The value references of the inputs, segment by segment (position, orientation w..z,
-/// velocity, angular velocity), and the input index of every value reference.
+/// The value references of the table's inputs, in its order, and the input index of every value
+/// reference.
 pub(super) struct Inputs {
     pub(super) vrs: [u32; INPUT_COUNT],
     index_of: Vec<Option<usize>>,
@@ -130,33 +130,18 @@ pub(super) struct Inputs {
 pub(super) fn inputs() -> &'static Inputs {
     static INPUTS: OnceLock<Inputs> = OnceLock::new();
     INPUTS.get_or_init(|| {
-        let mut keys = Vec::new();
-        for segment in Segment::ALL {
-            keys.extend(Axis::ALL.map(|a| Key::Position(segment, a)));
-            keys.extend(QuaternionPart::ALL.map(|q| Key::Orientation(segment, q)));
-            keys.extend(Axis::ALL.map(|a| Key::Velocity(segment, a)));
-            keys.extend(Axis::ALL.map(|a| Key::AngularVelocity(segment, a)));
-        }
-        // --- the dynamics mode's inputs, after the contact mode's 26.
-        keys.extend(Axis::ALL.map(|a| Key::Dynamics(DynamicsKey::KneePosition(a))));
-        keys.extend(Axis::ALL.map(|a| Key::Dynamics(DynamicsKey::KneeVelocity(a))));
-        keys.extend(QuaternionPart::ALL.map(|q| Key::Dynamics(DynamicsKey::ShankOrientation(q))));
-        keys.extend(Axis::ALL.map(|a| Key::Dynamics(DynamicsKey::ShankAngularVelocity(a))));
-        keys.extend([Key::Dynamics(DynamicsKey::AnkleAngle), Key::Dynamics(DynamicsKey::AnkleSpeed)]);
-        let vrs: [u32; INPUT_COUNT] = keys
+        // The table's inputs, in its order (the FMU state stores the slopes in this order).
+        let vrs: [u32; INPUT_COUNT] = model_description::variables()
             .iter()
-            .map(|&k| model_description::value_reference_of(k))
+            .filter(|v| v.causality == Causality::Input)
+            .map(|v| v.value_reference)
             .collect::<Vec<_>>()
             .try_into()
-            .expect("13 inputs per segment and 15 of the dynamics mode");
+            .unwrap_or_else(|v: Vec<u32>| panic!("the table has {} inputs, INPUT_COUNT is {INPUT_COUNT}", v.len()));
         let mut index_of = vec![None; model_description::variables().len()];
         for (i, &vr) in vrs.iter().enumerate() {
             index_of[vr as usize] = Some(i);
         }
-        debug_assert_eq!(
-            model_description::variables().iter().filter(|v| v.causality == Causality::Input).count(),
-            INPUT_COUNT
-        );
         Inputs { vrs, index_of }
     })
 }

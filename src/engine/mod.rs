@@ -18,7 +18,7 @@ pub use cosimulation::{
     segment_kinematics, ContactEvent, Engine, COMMUNICATION_POINT_TOLERANCE, INPUT_COUNT, MAX_SUBSTEPS, OUTPUT_DERIVATIVE_STEP,
 };
 pub use error::EngineError;
-pub use outputs::Wrenches;
+pub use outputs::{output_real, Wrenches};
 pub use parameter_file::{parameter_value, ParameterFile, ParameterValue};
 pub use variables::{SetPhase, VariableStore};
 

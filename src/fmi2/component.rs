@@ -4,6 +4,8 @@
 use std::ffi::{CStr, CString};
 use std::path::PathBuf;
 
+use model_description::LogCategory;
+
 use crate::engine::Engine;
 
 use super::fmu_state::SavedStates;
@@ -63,14 +65,6 @@ pub const INPUT_DERIVATIVES: States = States::of(&[Instantiated, InitializationM
 pub const OUTPUT_DERIVATIVES: States = States::of(&[StepComplete, StepFailed, StepCanceled, Terminated, Error]);
 /// Not in Error: after an internal error the instance's data are not trusted to be saved.
 pub const SAVABLE: States = States::of(&[Instantiated, InitializationMode, StepComplete, Terminated]);
-
-/// Log categories declared in modelDescription.xml.
-pub const LOG_EVENTS: &str = "logEvents";
-pub const LOG_STATUS_WARNING: &str = "logStatusWarning";
-pub const LOG_STATUS_DISCARD: &str = "logStatusDiscard";
-pub const LOG_CONTACT_EVENTS: &str = "logContactEvents";
-pub const LOG_STATUS_ERROR: &str = "logStatusError";
-pub const LOG_CALLS: &str = "logCalls";
 
 pub struct Component {
     pub instance_name: String,
@@ -160,18 +154,18 @@ impl Component {
     }
 
     pub fn log_error(&self, message: &str) {
-        self.log(Fmi2Status::Error, LOG_STATUS_ERROR, message);
+        self.log(Fmi2Status::Error, LogCategory::StatusError.name(), message);
     }
 
     /// Logs under `logStatusDiscard` with status fmi2Discard (the logger is called only when
     /// that category is on, as the standard asks for fmi2Discard).
     pub fn log_discard(&self, message: &str) {
-        self.log(Fmi2Status::Discard, LOG_STATUS_DISCARD, message);
+        self.log(Fmi2Status::Discard, LogCategory::StatusDiscard.name(), message);
     }
 
     pub fn log_call(&self, message: impl FnOnce() -> String) {
-        if self.category_enabled(LOG_CALLS) {
-            self.log(Fmi2Status::Ok, LOG_CALLS, &message());
+        if self.category_enabled(LogCategory::Calls.name()) {
+            self.log(Fmi2Status::Ok, LogCategory::Calls.name(), &message());
         }
     }
 }

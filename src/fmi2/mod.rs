@@ -25,6 +25,7 @@ use component::{
     STATUS_QUERY, STEPPED, STEP_COMPLETE,
 };
 use fmu_state::SavedState;
+use model_description::LogCategory;
 use types::*;
 
 pub use resource_uri::resource_path;
@@ -190,13 +191,13 @@ pub extern "C" fn fmi2Instantiate(
             None => {}
             Some(uri) => match resource_path(&uri) {
                 Ok(path) => {
-                    comp.log(Fmi2Status::Ok, component::LOG_EVENTS, &format!("fmi2Instantiate: resources in {}", path.display()));
+                    comp.log(Fmi2Status::Ok, LogCategory::Events.name(), &format!("fmi2Instantiate: resources in {}", path.display()));
                     comp.engine.set_resource_dir(Some(path.clone()));
                     comp.resource_dir = Some(path);
                 }
                 // Only a relative parameters.file needs the resources, so an unusable location
                 // is reported here and fails only such a file.
-                Err(message) => comp.log(Fmi2Status::Warning, component::LOG_STATUS_WARNING, &format!("fmi2Instantiate: {message}")),
+                Err(message) => comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &format!("fmi2Instantiate: {message}")),
             },
         }
         comp.log_call(|| format!("fmi2Instantiate: instance \"{}\"", comp.instance_name));
@@ -253,7 +254,7 @@ pub extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
                 model.friction_law,
                 model.floor
             );
-            comp.log(Fmi2Status::Ok, component::LOG_EVENTS, &message);
+            comp.log(Fmi2Status::Ok, LogCategory::Events.name(), &message);
         }
         Ok(Fmi2Status::Ok)
     })
@@ -276,7 +277,7 @@ pub extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
         comp.engine.set_resource_dir(comp.resource_dir.clone());
         comp.string_values.clear();
         comp.state = State::Instantiated;
-        comp.log(Fmi2Status::Ok, component::LOG_EVENTS, "reset: all variables at their start values");
+        comp.log(Fmi2Status::Ok, LogCategory::Events.name(), "reset: all variables at their start values");
         Ok(Fmi2Status::Ok)
     })
 }
@@ -530,17 +531,17 @@ pub extern "C" fn fmi2DoStep(
             let message = format!(
                 "fmi2DoStep: communicationStepSize = 0 is not allowed by FMI 2.0; the outputs were evaluated at t = {current_communication_point} for the current inputs, time not advanced"
             );
-            comp.log(Fmi2Status::Warning, component::LOG_STATUS_WARNING, &message);
+            comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &message);
             return Ok(Fmi2Status::Warning);
         }
         comp.engine
             .do_step(current_communication_point, communication_step_size)
             .map_err(|e| e.message)?;
-        if comp.category_enabled(component::LOG_CONTACT_EVENTS) {
+        if comp.category_enabled(LogCategory::ContactEvents.name()) {
             log_contact_events(comp);
         }
         if let Some(warning) = comp.engine.step_warning().map(str::to_owned) {
-            comp.log(Fmi2Status::Warning, component::LOG_STATUS_WARNING, &format!("fmi2DoStep: {warning}"));
+            comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &format!("fmi2DoStep: {warning}"));
             return Ok(Fmi2Status::Warning);
         }
         Ok(Fmi2Status::Ok)
@@ -554,7 +555,7 @@ fn log_contact_events(comp: &mut Component) {
     for e in events {
         let what = if e.onset { "touches down (contact onset)" } else { "lifts off" };
         let message = format!("t = {} s: sphere[{}] ({}) {what}", e.time, e.sphere + 1, names[e.sphere]);
-        comp.log(Fmi2Status::Ok, component::LOG_CONTACT_EVENTS, &message);
+        comp.log(Fmi2Status::Ok, LogCategory::ContactEvents.name(), &message);
     }
 }
 

@@ -23,9 +23,6 @@ use super::foot::{ChainGeometry, FootModel, FootParameters, Formulation, MtpJoin
 use super::{DynamicsError, IntegratorSettings};
 use crate::contact::{presets::sphere_preset, ContactModel, Floor, FrictionLaw, NormalLaw, Sphere, UpAxis, Vec3};
 
-/// Inertia unit of the paper's table, as read here (see the module documentation).
-pub const PAPER_INERTIA_UNIT: f64 = 1e-3;
-
 /// Hunt–Crossley stiffness consistent with the paper's per-sphere table, N/m^1.5.
 pub const PAPER_STIFFNESS: f64 = 4.0e4;
 
@@ -38,13 +35,14 @@ pub const TOES_COM: [f64; 3] = [0.0346, 0.006, -0.0175];
 /// the values of the comparison systems (MuJoCo, OpenSim).
 pub const PAPER_MTP: MtpJoint = MtpJoint { stiffness: 25.0, damping: 2.0, neutral_angle: 0.0 };
 
-fn isotropic(mass: f64, com: [f64; 3], printed: f64) -> SegmentInertia {
-    SegmentInertia { mass, com: Vec3::from(com), inertia: Matrix3::identity() * printed * PAPER_INERTIA_UNIT }
+fn isotropic(mass: f64, com: [f64; 3], inertia: f64) -> SegmentInertia {
+    SegmentInertia { mass, com: Vec3::from(com), inertia: Matrix3::identity() * inertia }
 }
 
-/// (shank, hindfoot, toes) of the paper.
+/// (shank, hindfoot, toes) of the paper: the printed principal moments read in 1e-3 kg·m² (see
+/// the module documentation), written as such so that they are the FMU's start values exactly.
 pub fn paper_segments() -> (SegmentInertia, SegmentInertia, SegmentInertia) {
-    (isotropic(4.76, SHANK_COM, 8.230), isotropic(1.33, HINDFOOT_COM, 2.250), isotropic(0.35, TOES_COM, 0.471))
+    (isotropic(4.76, SHANK_COM, 8.230e-3), isotropic(1.33, HINDFOOT_COM, 2.250e-3), isotropic(0.35, TOES_COM, 0.471e-3))
 }
 
 /// (shank, hindfoot, toes) of the bundled subject: tibia; calcn with the welded talus;
