@@ -418,7 +418,7 @@ impl Engine {
         };
         self.set_all::<str>(vrs, values)?;
         if let Some(file) = file {
-            self.store.apply_parameter_file(file.as_ref());
+            self.store.apply_parameter_file(file.as_ref().map_or(&[][..], |f| &f.values[..]));
         }
         Ok(())
     }

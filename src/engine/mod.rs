@@ -19,8 +19,8 @@ pub use cosimulation::{
 };
 pub use error::EngineError;
 pub use outputs::{output_real, Wrenches};
-pub use parameter_file::{parameter_value, ParameterFile, ParameterValue};
-pub use variables::{SetPhase, VariableStore};
+pub use parameter_file::{parameter_value, ParameterFile};
+pub use variables::{ParameterValue, SetPhase, VariableStore};
 
 use crate::contact::ContactModel;
 
@@ -40,7 +40,7 @@ impl ParameterSet {
         let file = ParameterFile::load(path)?;
         let mut store = VariableStore::from_start_values();
         store.set_by_name("parameters.file", &ParameterValue::String(path.display().to_string()))?;
-        store.apply_parameter_file(Some(&file));
+        store.apply_parameter_file(&file.values);
         Ok(ParameterSet(store))
     }
 

@@ -19,19 +19,11 @@ use std::path::{Path, PathBuf};
 
 use model_description::{variables, Causality, Key, Variable, VariableType};
 
+use super::variables::ParameterValue;
 use super::{EngineError, SetPhase, VariableStore};
 
 /// The top-level keys a parameter file may have.
 const TOP_LEVEL_KEYS: [&str; 3] = ["parameters", "description", "provenance"];
-
-/// One parameter value of a file, typed as its variable.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ParameterValue {
-    Real(f64),
-    Integer(i32),
-    Boolean(bool),
-    String(String),
-}
 
 /// A parameter file, read and checked: (value reference, value) in the file's order.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,17 +110,6 @@ pub fn parameter_value(name: &str, json: &serde_json::Value) -> Result<(u32, Par
     Ok((vr, value))
 }
 
-impl ParameterValue {
-    /// As JSON (enumerations as their number, which FMPy's `start_values` also takes).
-    pub fn to_json(&self) -> serde_json::Value {
-        match self {
-            ParameterValue::Real(x) => serde_json::json!(x),
-            ParameterValue::Integer(i) => serde_json::json!(i),
-            ParameterValue::Boolean(b) => serde_json::json!(b),
-            ParameterValue::String(s) => serde_json::json!(s),
-        }
-    }
-}
 
 /// Largest parameter file read (4 MiB): an identified set is a few KiB; the limit keeps a wrong
 /// path (a large data file, a device such as /dev/zero) from being read whole into memory.

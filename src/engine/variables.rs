@@ -6,8 +6,28 @@ use std::borrow::Borrow;
 
 use model_description::{value_reference_of, variables, Causality, Choice, Key, Start, Variability, Variable, VariableType};
 
-use super::parameter_file::{ParameterFile, ParameterValue};
 use super::EngineError;
+
+/// A typed parameter value (a parameter file's entry, or a value set by name).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParameterValue {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(String),
+}
+
+impl ParameterValue {
+    /// As JSON (enumerations as their number, which FMPy's `start_values` also takes).
+    pub fn to_json(&self) -> serde_json::Value {
+        match self {
+            ParameterValue::Real(x) => serde_json::json!(x),
+            ParameterValue::Integer(i) => serde_json::json!(i),
+            ParameterValue::Boolean(b) => serde_json::json!(b),
+            ParameterValue::String(s) => serde_json::json!(s),
+        }
+    }
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct VariableStore {
@@ -173,9 +193,9 @@ impl VariableStore {
         self.explicit[vr as usize] = true;
     }
 
-    /// Applies a parameter file (`None`: no file): every parameter not set individually gets
-    /// its start value, then the file's value. Individually set parameters keep theirs.
-    pub(crate) fn apply_parameter_file(&mut self, file: Option<&ParameterFile>) {
+    /// Applies a parameter file's values (none: no file): every parameter not set individually
+    /// gets its start value, then the file's value. Individually set parameters keep theirs.
+    pub(crate) fn apply_parameter_file(&mut self, file_values: &[(u32, ParameterValue)]) {
         let start = VariableStore::from_start_values();
         for v in variables().iter().filter(|v| v.is_parameter()) {
             let i = v.value_reference as usize;
@@ -186,7 +206,7 @@ impl VariableStore {
                 self.strings[i].clone_from(&start.strings[i]);
             }
         }
-        for (vr, value) in file.map_or(&[][..], |f| &f.values[..]) {
+        for (vr, value) in file_values {
             let i = *vr as usize;
             if self.explicit[i] {
                 continue;

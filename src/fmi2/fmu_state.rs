@@ -6,7 +6,7 @@
 
 use crate::engine::{saved_state, Engine};
 
-use super::component::State;
+use super::state_machine::State;
 use super::types::Fmi2FmuState;
 
 /// A saved instance: its place in the state machine and its engine.

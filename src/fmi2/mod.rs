@@ -14,14 +14,15 @@
 mod component;
 mod fmu_state;
 mod resource_uri;
+mod state_machine;
 pub mod types;
 
 use std::os::raw::{c_char, c_int};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use component::{from_c, Component, State, States};
-use component::{
-    ANY_BUT_FATAL, GETTABLE, INITIALIZATION, INPUT_DERIVATIVES, INSTANTIATED, OUTPUT_DERIVATIVES, SAVABLE, SETTABLE,
+use component::{from_c, Component};
+use state_machine::{
+    State, States, ANY_BUT_FATAL, GETTABLE, INITIALIZATION, INPUT_DERIVATIVES, INSTANTIATED, OUTPUT_DERIVATIVES, SAVABLE, SETTABLE,
     STATUS_QUERY, STEPPED, STEP_COMPLETE,
 };
 use fmu_state::SavedState;
