@@ -57,6 +57,10 @@ SETTLE = 0.05  # s
 # Implicit coupling: Newton iterations stop when no component of W_FMU(end state) - W exceeds
 # this (N, N.m), after at most `--iterations`.
 NEWTON_TOLERANCE = 1.0
+# Mobility coupling: how long the master keeps J M^-1 J^T before computing it anew (the FMU
+# holds the last one set). It follows the posture, which changes little in a few ms; see
+# docs/coupling.md for what longer periods do to the GRF.
+MOBILITY_PERIOD = 0.005  # s
 
 
 def settle(duration: float) -> float:
@@ -123,16 +127,21 @@ def add_opensim_contact(model, floor_height: float):
             model.addForce(f)
 
 
-def opensim_contact_grf(model, state) -> dict[str, np.ndarray]:
+def opensim_contact_forces(model) -> list:
+    """(side, force) of every SmoothSphereHalfSpaceForce, looked up once: the loop reads them
+    at every control step, and searching the model's 90-odd forces each time costs as much as
+    the reading."""
+    forces = model.getForceSet()
+    found = [forces.get(i) for i in range(forces.getSize())]
+    return [(f.getName()[-1], f) for f in found if f.getConcreteClassName() == "SmoothSphereHalfSpaceForce"]
+
+
+def opensim_contact_grf(contacts: list, state) -> dict[str, np.ndarray]:
     """Total force of the floor on each foot from the SmoothSphereHalfSpaceForces (Dynamics)."""
     out = {side: np.zeros(3) for side in fo.SIDES}
-    forces = model.getForceSet()
-    for i in range(forces.getSize()):
-        f = forces.get(i)
-        if f.getConcreteClassName() != "SmoothSphereHalfSpaceForce":
-            continue
+    for side, f in contacts:
         v = f.getRecordValues(state)
-        out[f.getName()[-1]] += np.array([v.get(j) for j in range(3)])  # force on the sphere
+        out[side] += np.array([v.get(j) for j in range(3)])  # force on the sphere
     return out
 
 
@@ -219,10 +228,15 @@ class Tracker:
         self.manager = osim.Manager(model)
         self.manager.setIntegratorMethod(osim.Manager.IntegratorMethod_RungeKuttaMerson)
         self.manager.setIntegratorAccuracy(1e-5)
+        # The loop records its own rows: the Manager's storage of every state (and analyses)
+        # would only cost time at each of the 1 kHz re-initialisations.
+        self.manager.setWriteToStorage(False)
+        self.manager.setPerformAnalyses(False)
 
-    def step(self, state, t):
+    def step(self, state, t, seen=None):
         """Set the controls of time t in `state` and integrate to t + CONTROL_STEP. Returns
-        (new state, pelvis actuation, pelvis tracking error) or raises FloatingPointError."""
+        (new state, pelvis actuation, pelvis tracking error) or raises FloatingPointError.
+        `seen`: `state` as the probe already observed it at t (saves a second realisation)."""
         import opensim as osim
 
         q = np.array([c.getValue(state) for c in self.coords])
@@ -237,7 +251,7 @@ class Tracker:
         a = (t - self.ff_time[k]) / (self.ff_time[k + 1] - self.ff_time[k])
         tau_ff = (1 - a) * self.ff[k] + a * self.ff[k + 1]  # linear between the ID samples
         speed_error = self.trajectory.speeds(t)[self.columns] - u
-        inertia = mass_matrix(self.model, self.probe.observe(state), self.index)
+        inertia = mass_matrix(self.model, seen if seen is not None else self.probe.observe(state), self.index)
         tau = tau_ff + inertia @ (self.w ** 2 * error + 2 * self.w * speed_error)
         for a, v in zip(self.actuators, tau):
             a.setOverrideActuation(state, float(v))
@@ -250,7 +264,7 @@ class Tracker:
 
 
 def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_height: float, ff: dict,
-             gain_hz: float = 8.0, coupling: str = "implicit", iterations: int = 8) -> dict:
+             gain_hz: float = 8.0, coupling: str = "implicit", iterations: int = 8, mobility_period: float = 0.0) -> dict:
     """One closed-loop run over [t0, t1].
 
     contact = 'fmu': at each communication point t the master reads both feet's kinematics,
@@ -272,6 +286,9 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
         when the predictor overshoots) or W_FMU(x(t + H)) - W (later ones; the FMU evaluated at
         the end state at the current communication point: set inputs, get outputs, no doStep,
         as contact mode holds no state between steps).
+    `mobility_period` (mobility coupling): J M^-1 J^T is computed anew at a communication point
+    once this much time has passed since the last (0: every step); in between the FMU keeps the
+    last one (it changes with the posture, slowly against 1 ms).
     contact = 'opensim': SmoothSphereHalfSpaceForce contacts, integrated continuously."""
     import opensim as osim
 
@@ -286,6 +303,7 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
     probe = fo.StateProbe(model, state)  # where the master reads kinematics (see StateProbe)
     tracker = Tracker(model, actuators, trajectory, ff, gain_hz, state, probe)
     feet = {side: fo.FootKinematics(model, side) for side in fo.SIDES}
+    contacts = opensim_contact_forces(model) if contact == "opensim" else []
     slaves = {}
     if contact == "fmu":
         slaves = {side: fo.FootContactFMU(fmu, side, {"floor.height": floor_height}, start_time=t0) for side in fo.SIDES}
@@ -293,15 +311,16 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
     n_comm = int(round((t1 - t0) / (per_comm * CONTROL_STEP)))
     body_weight = model.getTotalMass(state) * 9.80665
 
-    def run_steps(start, t, grf):
+    def run_steps(start, t, grf, seen=None):
+        """`seen`: `start` as the probe observed it at t, or None."""
         s, out = start, []
         for j in range(per_comm):
             tj = t + j * CONTROL_STEP
             if contact == "opensim":
                 seen = probe.observe(s)
                 model.realizeDynamics(seen)
-                grf = opensim_contact_grf(model, seen)
-            s_next, tau, err = tracker.step(s, tj)
+                grf = opensim_contact_grf(contacts, seen)
+            s_next, tau, err = tracker.step(s, tj, seen if j == 0 or contact == "opensim" else None)
             out.append([tj, *grf["r"], *grf["l"], *tau, *err])
             s = s_next
         return s, out
@@ -310,7 +329,9 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
     previous = None  # the linear coupling's (velocities, held wrench) of the last step
     newton = {"iterations": 0, "jacobian_refreshes": 0, "unconverged_steps": 0}
     grf = {side: np.zeros(3) for side in fo.SIDES}
-    wall = time.perf_counter()
+    mobility_time = -np.inf  # when the mobility coupling's W was last computed
+    seen = None
+    wall, cpu = time.perf_counter(), time.process_time()
     try:
         for k in range(n_comm):
             t = t0 + k * per_comm * CONTROL_STEP
@@ -319,8 +340,11 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
                 seen = probe.observe(state)
                 inputs = {side: feet[side].inputs(seen) for side in fo.SIDES}
             if contact == "fmu" and coupling == "mobility":
-                mobility = fo.segment_mobility(model, seen)
-                held = {side: slaves[side].coupled_step(t, h, inputs[side], foot_mobility(mobility, i)) for i, side in enumerate(fo.SIDES)}
+                mobility = None  # (the FMU keeps the W set last)
+                if t - mobility_time >= mobility_period - 1e-9:
+                    mobility, mobility_time = fo.segment_mobility(model, seen), t
+                held = {side: slaves[side].coupled_step(t, h, inputs[side], None if mobility is None else foot_mobility(mobility, i))
+                        for i, side in enumerate(fo.SIDES)}
                 grf = {side: held[side][0:3] + held[side][6:9] for side in fo.SIDES}
                 for side in fo.SIDES:
                     wrenches.apply(state, side, held[side])
@@ -339,8 +363,11 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
                     wrenches.apply(state, side, held[side])
             if max(grf["r"][1], grf["l"][1]) > MAX_GRF_BW * body_weight or not all(np.all(np.isfinite(g)) for g in grf.values()):
                 raise FloatingPointError(f"GRF {max(grf['r'][1], grf['l'][1]):.0f} N at t = {t:.4f} s")
-            start = osim.State(state)
-            state, out = run_steps(osim.State(start), t, grf)
+            if contact == "fmu" and coupling == "implicit":  # (it redoes the step from `start`)
+                start = osim.State(state)
+                state, out = run_steps(osim.State(start), t, grf)
+            else:
+                state, out = run_steps(state, t, grf, seen)
             if contact == "fmu" and coupling == "implicit":
                 # Newton iterations on W = W_FMU(x(t + H; W)), the wrench held over the step
                 # equal to the FMU's wrench at the step's end (implicit Euler coupling), with
@@ -388,7 +415,7 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
     finally:
         for s in slaves.values():
             s.free()
-    elapsed = time.perf_counter() - wall
+    elapsed, cpu = time.perf_counter() - wall, time.process_time() - cpu
     simulated = len(rows) * CONTROL_STEP
     return {
         "contact": contact,
@@ -398,6 +425,9 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
         "simulated_s": simulated,
         "wall_s": elapsed,
         "wall_per_simulated_s": elapsed / simulated if simulated else None,
+        # This process's CPU time: what the run costs, less disturbed than the wall time by other
+        # processes on a shared machine.
+        "cpu_per_simulated_s": cpu / simulated if simulated else None,
         "columns": ["time"] + [f"grf_{s}_{a}" for s in fo.SIDES for a in "xyz"]
         + [f"tau_{n}" for n in tracker.names[:6]] + [f"pelvis_t{a}_error" for a in "xyz"],
         "rows": np.array(rows),
@@ -477,6 +507,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--coupling", default="mobility,linear,implicit,explicit", help="FMU coupling schemes to run: mobility, linear, implicit, explicit")
     ap.add_argument("--iterations", type=int, default=8, help="at most this many Newton iterations per step (implicit coupling)")
     ap.add_argument("--gain-hz", type=float, default=8.0)
+    ap.add_argument("--mobility-period", type=float, default=MOBILITY_PERIOD * 1e3,
+                    help="mobility coupling: recompute J M^-1 J^T after this many ms (0: every step)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run every configuration this many times, interleaved, and report the fastest "
+                    "(timings on a shared machine; the results are the same every time)")
     ap.add_argument("--no-opensim-contact", action="store_true")
     args = ap.parse_args(argv)
 
@@ -492,13 +527,21 @@ def main(argv=None) -> dict:
     measured = fo.read_sto(fo.GRF_FILE)
     window = (args.start, args.stop)
 
-    runs = []
-    for coupling in args.coupling.split(","):
-        for h_ms in [float(x) for x in args.steps.split(",")]:
-            runs.append(simulate("fmu", fmu, args.start, args.stop, h_ms * 1e-3, args.floor_height, ff, args.gain_hz,
-                                 coupling, args.iterations))
+    configurations = [("fmu", coupling, float(h_ms) * 1e-3) for coupling in args.coupling.split(",") for h_ms in args.steps.split(",")]
     if not args.no_opensim_contact:
-        runs.append(simulate("opensim", None, args.start, args.stop, CONTROL_STEP, args.floor_height, ff, args.gain_hz))
+        configurations.append(("opensim", "continuous", CONTROL_STEP))
+    # Round after round, so that a change of the machine's load falls on every configuration.
+    trials = [[] for _ in configurations]
+    for _ in range(max(args.repeat, 1)):
+        for trial, (contact, coupling, h) in zip(trials, configurations):
+            trial.append(simulate(contact, fmu if contact == "fmu" else None, args.start, args.stop, h, args.floor_height, ff,
+                                  args.gain_hz, coupling, args.iterations, args.mobility_period * 1e-3))
+    runs = []
+    for trial in trials:
+        run = min(trial, key=lambda r: r["wall_s"])
+        run["wall_s_repeats"] = [r["wall_s"] for r in trial]
+        run["cpu_per_simulated_s"] = min(r["cpu_per_simulated_s"] or np.inf for r in trial)
+        runs.append(run)
 
     summary = {
         "command": "examples/opensim/closed_loop.py " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -506,13 +549,20 @@ def main(argv=None) -> dict:
         "floor_height_m": args.floor_height,
         "controller": {"control_step_s": CONTROL_STEP, "gain_hz": args.gain_hz, "feedforward": "OpenSim ID with measured loads"},
         "implicit_coupling_iterations": args.iterations,
+        "mobility_period_s": args.mobility_period * 1e-3,
+        "repeat": args.repeat,
         "statistics_skip_start_s": settle(args.stop - args.start),
         "runs": [],
     }
     for run in runs:
         name = f"closed_loop_{run['coupling']}_{run['comm_step_s'] * 1e3:g}ms" if run["contact"] == "fmu" else "opensim_contact"
         np.savetxt(args.out / f"{name}.csv", run["rows"], delimiter=",", header=",".join(run["columns"]), comments="")
-        entry = {k: run[k] for k in ("contact", "coupling", "comm_step_s", "status", "simulated_s", "wall_s", "wall_per_simulated_s", "newton")}
+        entry = {k: run[k] for k in ("contact", "coupling", "comm_step_s", "status", "simulated_s", "wall_s", "wall_s_repeats",
+                                     "wall_per_simulated_s", "cpu_per_simulated_s", "newton")}
+        if osim_run_for_ratio := next((r for r in runs if r["contact"] == "opensim"), None):
+            for k in ("wall_per_simulated_s", "cpu_per_simulated_s"):
+                if run[k] and osim_run_for_ratio[k]:
+                    entry[k.replace("_per_simulated_s", "_ratio_to_opensim_contact")] = run[k] / osim_run_for_ratio[k]
         if len(run["rows"]):
             entry["grf_vs_force_plates"] = grf_vs_plates(run, measured, window)
             entry["pelvis_residual_rms"] = {c: rms(run["rows"][:, 7 + i]) for i, c in enumerate(run["columns"][7:13])}

@@ -298,21 +298,31 @@ class FootContactFMU:
         self.do_step(t, h)
         return out
 
-    def coupled_step(self, t: float, h: float, inputs: np.ndarray, mobility: np.ndarray) -> np.ndarray:
+    def coupled_step(self, t: float, h: float, inputs: np.ndarray, mobility: np.ndarray | None) -> np.ndarray:
         """The plain master with the FMU's mobility coupling: sets the inputs of time t and the
         host's interface mobility (12 x 12, SimTK spatial order as `segment_mobility` gives
-        it), steps to t + h and returns the step-mean segment wrenches (`WRENCH_NAMES` order)
-        to hold over [t, t + h]."""
-        w = np.asarray(mobility)[np.ix_(SPATIAL_TO_INTERFACE, SPATIAL_TO_INTERFACE)]
-        w = 0.5 * (w + w.T)  # exactly symmetric: the FMU takes the upper triangle
-        if not hasattr(self, "_mobility_vrs"):
-            self._mobility_vrs = [self.vars[n].valueReference for n in MOBILITY_NAMES]
-            self._mean_vrs = [self.vars[n].valueReference for n in MEAN_WRENCH_NAMES]
+        it; None: keep the one set last), steps to t + h and returns the step-mean segment
+        wrenches (`WRENCH_NAMES` order) to hold over [t, t + h]."""
+        if not hasattr(self, "_mobility_vr"):  # preallocated buffers, as for `evaluate`
+            from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+            mobility_vrs = [self.vars[n].valueReference for n in MOBILITY_NAMES]
+            mean_vrs = [self.vars[n].valueReference for n in MEAN_WRENCH_NAMES]
+            self._mobility_vr = (fmi2ValueReference * len(mobility_vrs))(*mobility_vrs)
+            self._mobility = (fmi2Real * len(mobility_vrs))()
+            self._mean_vr = (fmi2ValueReference * len(mean_vrs))(*mean_vrs)
+            self._mean = (fmi2Real * len(mean_vrs))()
+            self._upper = np.triu_indices(12)
+        if mobility is not None:
+            w = np.asarray(mobility)[np.ix_(SPATIAL_TO_INTERFACE, SPATIAL_TO_INTERFACE)]
+            w = 0.5 * (w + w.T)  # exactly symmetric: the FMU takes the upper triangle
+            np.frombuffer(self._mobility, dtype=np.float64)[:] = w[self._upper]
+            self.fmu.fmi2SetReal(self.fmu.component, self._mobility_vr, len(self._mobility_vr), self._mobility)
         self._in_view[:] = inputs
         self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, len(self._in_vr), self._in)
-        self.fmu.setReal(self._mobility_vrs, list(w[np.triu_indices(12)]))
         self.do_step(t, h)
-        return np.array(self.fmu.getReal(self._mean_vrs))
+        self.fmu.fmi2GetReal(self.fmu.component, self._mean_vr, len(self._mean_vr), self._mean)
+        return np.frombuffer(self._mean, dtype=np.float64).copy()
 
     def wrench_jacobian(self, inputs: np.ndarray, eps_velocity=1e-5, eps_pose=1e-6) -> tuple[np.ndarray, np.ndarray]:
         """Partial derivatives of the segment wrenches by finite differences through the FMU
