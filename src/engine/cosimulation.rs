@@ -29,7 +29,7 @@ use model_description::{Axis, Causality, DynamicsKey, Key, QuaternionPart, Segme
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
 use crate::dynamics::{DriveSample, FootOutputs};
 
-use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility};
+use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility, RelativeVelocity};
 use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, non_finite_output as non_finite_dynamics_output, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, non_finite_output, output_boolean, output_integer, output_real, Wrenches};
@@ -750,12 +750,12 @@ impl Engine {
         let mut events = std::mem::take(&mut self.contact_events);
         let mut result = std::mem::take(&mut self.result);
         let outcome = match &mobility {
-            None => self.integrate(current, step, None, &mut result, &mut events).map(|(state, mean)| (state, mean, None)),
+            None => self.integrate(current, step, &mut result, &mut events).map(|(state, mean)| (state, mean, None, None)),
             Some(mobility) => self.coupled_integrate(mobility, &start, current, step, &mut result, &mut events),
         };
         self.result = result;
         self.contact_events = events;
-        let (state, mean, warning) = match outcome {
+        let (state, mean, warning, other) = match outcome {
             Ok(x) => x,
             Err(e) => {
                 self.contact_events.clear();
@@ -765,7 +765,7 @@ impl Engine {
         self.step_warning = warning;
         self.contact_state = state;
         self.step_mean = Some(mean);
-        self.coupling_history = Some(CouplingHistory::new(&start, step, segment_wrenches(&mean)));
+        self.coupling_history = Some(CouplingHistory::new(&start, step, segment_wrenches(&mean), other));
         self.finish_step(current, step, end_inputs);
         Ok(())
     }
@@ -793,10 +793,11 @@ impl Engine {
         step: f64,
         result: &mut ContactResult,
         events: &mut Vec<ContactEvent>,
-    ) -> Result<(ContactState, Wrenches, Option<String>), EngineError> {
+    ) -> Result<(ContactState, Wrenches, Option<String>, Option<InterfaceVector>), EngineError> {
         let model = self.model.as_ref().expect("built by do_step");
         let state = model.friction_law.is_stateful().then_some(&self.contact_state);
-        let (reference, observed) = match self.coupling_history.filter(|h| h.continued_by(start)) {
+        let continued = self.coupling_history.filter(|h| h.continued_by(start));
+        let (reference, observed) = match continued {
             Some(last) => {
                 let mut observed = (twist(start) - InterfaceVector::from(last.twist)) / last.step;
                 // Where the master gives a slope, its extrapolation is the host's prediction.
@@ -815,7 +816,19 @@ impl Engine {
                 (at_start, InterfaceVector::zeros())
             }
         };
-        let problem = CoupledStep { mobility, reference, observed, step };
+        let mut problem = CoupledStep { mobility, reference, observed, trend: InterfaceVector::zeros(), step };
+        let other = continued.map(|_| problem.other());
+        // The host's other accelerations go half the way of their trend over the last two
+        // steps towards the middle of this one. Held at the last step's, the prediction lags by
+        // a step: in the full-body loop at 10 ms the push-off peaks came a step late and 150 N
+        // high. The whole way (the linear extrapolation) removes the lag but also doubles the
+        // step-to-step change of loads that react to the foot's motion (the rigid-foot host's
+        // ankle muscles and MTP hinge): that host blew up at 10 ms with it, not with half.
+        if let (Some(last), Some(now)) = (continued, other) {
+            if let Some(before) = last.other {
+                problem.trend = (now - InterfaceVector::from(before)) * (0.5 * 0.5 * (step + last.step) / last.step);
+            }
+        }
         let mut contact = StepAlongMotion { engine: self, current, step, result, events, last: None };
         let unresolved = problem.solve(&mut contact)?;
         let (state, mean) = contact.last.expect("the coupling integrates the step at least once");
@@ -824,7 +837,7 @@ impl Engine {
                 "the mobility coupling found no step-mean wrench fully consistent with the host's predicted motion over the step from t = {current} by {step} (the best is off by {off:.3e} N or N.m); the step holds that one: shorter communication steps resolve it"
             )
         });
-        Ok((state, mean, warning))
+        Ok((state, mean, warning, other))
     }
 
     /// The bookkeeping of a step that went through: the inputs take their end-of-step values
@@ -926,21 +939,11 @@ impl Engine {
 
     /// The evaluations of one step (see the module documentation): the contact state at its end
     /// and the mean wrenches; `result` ends as the last evaluation.
-    fn integrate(
-        &self,
-        current: f64,
-        step: f64,
-        relative: Option<&InterfaceVector>,
-        result: &mut ContactResult,
-        events: &mut Vec<ContactEvent>,
-    ) -> Result<(ContactState, Wrenches), EngineError> {
+    fn integrate(&self, current: f64, step: f64, result: &mut ContactResult, events: &mut Vec<ContactEvent>) -> Result<(ContactState, Wrenches), EngineError> {
         let model = self.model.as_ref().expect("built by do_step");
         let mut state = self.contact_state;
         let mut evaluate = |tau: f64, state: &mut ContactState, result: &mut ContactResult| -> Result<(), EngineError> {
-            let mut kinematics = self.kinematics_at(tau)?;
-            if let Some(alpha) = relative {
-                kinematics = moved(&kinematics, alpha, tau);
-            }
+            let kinematics = self.kinematics_at(tau)?;
             let before = state.in_contact;
             model.evaluate_stateful(&kinematics, state, result);
             self.check_finite(result)?;
@@ -953,7 +956,7 @@ impl Engine {
             Ok(())
         };
         evaluate(0.0, &mut state, result)?;
-        let n = self.substeps(model, step, relative.is_some(), result)?;
+        let n = self.substeps(model, step, false, result)?;
         if n == 0 {
             return Ok((state, Wrenches::of(result)));
         }
@@ -966,6 +969,54 @@ impl Engine {
             sum.add_scaled(&Wrenches::of(result), if j == n { 0.5 } else { 1.0 });
         }
         Ok((state, sum.scaled(1.0 / n as f64)))
+    }
+
+    /// The evaluations of a coupled step (see `coupling`): as [`Engine::integrate`], with the
+    /// poses displaced by the constant acceleration `alpha` and the velocities given the
+    /// relative velocity that the contact's own force drives through the host's mobility
+    /// ([`RelativeVelocity`]). Also returns ∂(mean segment wrenches)/∂α.
+    fn integrate_coupled(
+        &self,
+        problem: &CoupledStep,
+        alpha: &InterfaceVector,
+        current: f64,
+        step: f64,
+        result: &mut ContactResult,
+        events: &mut Vec<ContactEvent>,
+    ) -> Result<(ContactState, Wrenches, InterfaceMatrix), EngineError> {
+        let model = self.model.as_ref().expect("built by do_step");
+        let stateful = model.friction_law.is_stateful();
+        let mut state = self.contact_state;
+        let mut relative = RelativeVelocity::new(problem);
+        let mut evaluate = |tau: f64, velocity: &InterfaceVector, state: &mut ContactState, result: &mut ContactResult| -> Result<FootKinematics, EngineError> {
+            let kinematics = moved(&self.kinematics_at(tau)?, alpha, tau, velocity);
+            let before = state.in_contact;
+            model.evaluate_stateful(&kinematics, state, result);
+            self.check_finite(result)?;
+            let changed = before ^ state.in_contact;
+            if changed != 0 {
+                for sphere in (0..model.spheres.len()).filter(|i| changed & (1 << i) != 0) {
+                    events.push(ContactEvent { time: current + tau, sphere, onset: state.in_contact & (1 << sphere) != 0 });
+                }
+            }
+            Ok(kinematics)
+        };
+        let mut kinematics = evaluate(0.0, &relative.velocity, &mut state, result)?;
+        let n = self.substeps(model, step, true, result)?;
+        let dt = step / n as f64;
+        let mut sum = Wrenches::default();
+        for j in 0..=n {
+            if j > 0 {
+                state.advance_floor(&model.floor, dt);
+                kinematics = evaluate(step * (j as f64 / n as f64), &relative.velocity, &mut state, result)?;
+            }
+            let weight = if j == 0 || j == n { 0.5 } else { 1.0 };
+            let wrenches = Wrenches::of(result);
+            sum.add_scaled(&wrenches, weight);
+            let slopes = contact_slopes(model, &kinematics, stateful.then_some(&state));
+            relative.advance(step * (j as f64 / n as f64), weight, &segment_wrenches(&wrenches), slopes, (j < n).then_some(dt))?;
+        }
+        Ok((state, sum.scaled(1.0 / n as f64), relative.mean_slope(n)))
     }
 }
 
@@ -981,22 +1032,11 @@ struct StepAlongMotion<'a> {
 }
 
 impl CoupledContact for StepAlongMotion<'_> {
-    fn pass(&mut self, alpha: &InterfaceVector) -> Result<InterfaceVector, EngineError> {
+    fn pass(&mut self, problem: &CoupledStep, alpha: &InterfaceVector) -> Result<(InterfaceVector, InterfaceMatrix), EngineError> {
         self.events.clear();
-        let (state, mean) = self.engine.integrate(self.current, self.step, Some(alpha), self.result, self.events)?;
+        let (state, mean, slope) = self.engine.integrate_coupled(problem, alpha, self.current, self.step, self.result, self.events)?;
         self.last = Some((state, mean));
-        Ok(segment_wrenches(&mean))
-    }
-
-    fn slopes(&self, alpha: &InterfaceVector, tau: f64) -> (InterfaceMatrix, InterfaceMatrix) {
-        let engine = self.engine;
-        let model = engine.model.as_ref().expect("built by do_step");
-        let state = model.friction_law.is_stateful().then_some(&engine.contact_state);
-        // Inputs that overflow are refused by the passes; here they only give no slope.
-        match engine.kinematics_at(tau) {
-            Ok(k) => contact_slopes(model, &moved(&k, alpha, tau), state),
-            Err(_) => (InterfaceMatrix::zeros(), InterfaceMatrix::zeros()),
-        }
+        Ok((segment_wrenches(&mean), slope))
     }
 }
 

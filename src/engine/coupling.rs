@@ -11,23 +11,36 @@
 //!
 //! **The interface model.** Over the step [t, t + h] the segments move as the inputs say
 //! (extrapolated along their slopes, held where none are set, as without coupling) plus a
-//! relative motion with the constant acceleration
+//! relative motion. Its displacement is the host's under the held mean, of constant
+//! acceleration
 //!
-//!   α = W (F̄ − F_prev) + P a_obs,
+//!   α = W (F̄ − F_prev) + a_other,   a_other = P a_obs − W F_prev + trend,
 //!
-//! Δν(τ) = α τ, Δx(τ) = α τ²/2 (rotations: exp(Δθ) applied in ground axes), where F̄ is the
-//! step-mean wrench this step returns (the 12 segment wrench components, `*.mean_force`,
+//! Δx(τ) = α τ²/2 (rotations: exp(Δθ) applied in ground axes), where F̄ is the step-mean
+//! wrench this step returns (the 12 segment wrench components, `*.mean_force`,
 //! `*.mean_moment`), F_prev the one the host held over the previous step, a_obs the host's
 //! acceleration over the previous step observed from the velocity inputs ((ν(t) − ν_prev)/h_prev,
-//! for the components the master gives no slope for) and P = W W⁺ the projector on the range
-//! of W. With the host integrating F̄ held over the step, the host's acceleration is
-//! a_other + W F̄ = a_obs + W (F̄ − F_prev) when its other loads a_other change slowly: the
-//! FMU's prediction is the host's motion. F̄ is the trapezoidal mean of the contact along that
-//! motion, a fixed point F̄ = Φ(F̄) solved by Newton's method with the contact's stiffness K
-//! and damping D at the step's start, ∂Φ/∂F̄ ≈ (h²/6 K + h/2 D) W, corrected by Broyden's
-//! update; where that stalls (contacts coming or going within the step), the slopes along the
-//! motion, then the residual's own derivative. Where none resolves it, the best iterate is
-//! held and the step reports it (`fmi2Warning`): a plain master cannot retry a step.
+//! for the components the master gives no slope for), P = W W⁺ the projector on the range of W
+//! and `trend` half the change of a_other from the step before (the prediction would otherwise
+//! lag a step; see `coupled_integrate`). With the host integrating F̄ held over the step, the
+//! host's acceleration is a_other + W F̄ when its other loads change as predicted: the
+//! displacement is the host's motion. Its velocity is what the contact's own force does through
+//! the host's mobility, Δν̇ = W (F(τ) − F_prev) + a_other, integrated sub-step by sub-step
+//! implicitly ([`RelativeVelocity`]). F̄ is the trapezoidal mean of the contact along that
+//! motion, a fixed point F̄ = Φ(F̄) (through the displacement) solved by Newton's method with
+//! the linearised pass's derivative; where that stalls (contacts coming or going within the
+//! step), the residual's own derivative. Where none resolves it, the best iterate is held and
+//! the step reports it (`fmi2Warning`): a plain master cannot retry a step.
+//!
+//! Why the velocity follows the contact's instantaneous force, not the held mean: on the light
+//! foot the damping slopes c (friction μ f_n / v_t0, Hunt–Crossley dissipation) make c W h of
+//! 3–40 at 1–10 ms. A velocity consistent with the held mean (constant acceleration) turns the
+//! step mean into the trapezoidal rule, whose damped velocity comes back as −(1 − c W h/2) /
+//! (1 + c W h/2) of itself each step: −0.9 at 10 ms, a ring that the full-body loop's tracking
+//! controller tipped into a blow-up. Integrated with the instantaneous force the velocity decays
+//! within the step as the physical one does (to e^(−c W h)), and where a spring acts with the
+//! damping, the host's velocity becomes the spring–damper's creep, since the displacement stays
+//! the host's.
 //!
 //! Before the first step, and where the inputs do not continue the previous step's motion
 //! (see [`CouplingHistory::continued_by`]), F_prev is the wrench at the inputs and a_obs = 0
@@ -41,8 +54,9 @@
 //! implicit in the damping and only in part in the stiffness: it holds contacts whose damping
 //! dominates over a step, as the foot's laws do (Hunt-Crossley dissipation 1.5 c f_n against
 //! stiffness 1.5 f_n / δ; regularised friction), not an undamped spring at ω h > 1. Moving the
-//! held poses with the velocity inputs, and holding the end-of-step wrench instead of the
-//! mean, were tried and dropped (docs/coupling.md says what each did).
+//! held poses with the velocity inputs, holding the end-of-step wrench instead of the mean, a
+//! velocity of constant acceleration, and the whole of the trend were tried and dropped
+//! (docs/coupling.md says what each did).
 //!
 //! **Master contract.** The outputs read after `fmi2DoStep(t, h)` are held by the host over
 //! [t, t + h] (sequential coupling, FMU first): `*.mean_force` / `*.mean_moment` are F̄.
@@ -137,6 +151,9 @@ pub struct CouplingHistory {
     pub twist: [f64; MOBILITY_SIZE],
     pub step: f64,
     pub wrench: [f64; MOBILITY_SIZE],
+    /// The host's acceleration from its other loads over the step before this one, P a_obs −
+    /// W F_prev, as this step measured it (None where it started afresh).
+    pub other: Option<[f64; MOBILITY_SIZE]>,
 }
 
 /// Below this a pose's departure from the trapezoidal rule is rounding (m, rad).
@@ -146,7 +163,7 @@ const SMOOTH_ACCELERATION: (f64, f64) = (100.0, 1000.0);
 
 impl CouplingHistory {
     /// The history of a step that started at `kinematics`, lasted `step` and held `wrench`.
-    pub fn new(kinematics: &FootKinematics, step: f64, wrench: InterfaceVector) -> Self {
+    pub fn new(kinematics: &FootKinematics, step: f64, wrench: InterfaceVector, other: Option<InterfaceVector>) -> Self {
         let segments = [&kinematics.hindfoot, &kinematics.toes];
         CouplingHistory {
             positions: segments.map(|k| k.position.into()),
@@ -157,6 +174,7 @@ impl CouplingHistory {
             twist: twist(kinematics).into(),
             step,
             wrench: wrench.into(),
+            other: other.map(Into::into),
         }
     }
 
@@ -204,20 +222,71 @@ pub fn segment_wrenches(w: &Wrenches) -> InterfaceVector {
     InterfaceVector::from_iterator(parts.into_iter().flatten())
 }
 
-/// `kinematics` (the inputs `tau` into the step) moved by the relative motion of constant
-/// acceleration `alpha`.
-pub fn moved(kinematics: &FootKinematics, alpha: &InterfaceVector, tau: f64) -> FootKinematics {
+/// `kinematics` (the inputs `tau` into the step) displaced by the relative motion of constant
+/// acceleration `alpha` (the host's under the held mean) and given the relative `velocity`.
+pub fn moved(kinematics: &FootKinematics, alpha: &InterfaceVector, tau: f64, velocity: &InterfaceVector) -> FootKinematics {
     let segment = |k: &SegmentKinematics, s: usize| {
         let linear: Vec3 = alpha.fixed_rows::<3>(6 * s).into();
         let angular: Vec3 = alpha.fixed_rows::<3>(6 * s + 3).into();
         SegmentKinematics {
             position: k.position + linear * (0.5 * tau * tau),
             orientation: Quaternion::from_scaled_axis(angular * (0.5 * tau * tau)) * k.orientation,
-            velocity: k.velocity + linear * tau,
-            angular_velocity: k.angular_velocity + angular * tau,
+            velocity: k.velocity + Vec3::from(velocity.fixed_rows::<3>(6 * s)),
+            angular_velocity: k.angular_velocity + Vec3::from(velocity.fixed_rows::<3>(6 * s + 3)),
         }
     };
     FootKinematics { hindfoot: segment(&kinematics.hindfoot, 0), toes: segment(&kinematics.toes, 1) }
+}
+
+/// The relative velocity within the step: what the contact's own force does to the segments
+/// through the host's mobility, Δν̇ = W (F(τ) − F_prev) + P a_obs, integrated sub-step by
+/// sub-step by the linearly implicit Euler rule with the contact's damping D and stiffness K
+/// at each sub-step's start (the damping slopes on the light foot reach 10 or more per
+/// sub-step through W: an explicit rule would not hold them). Alongside, the sensitivity
+/// S = ∂Δν/∂α of the velocity to the acceleration that displaces the poses, and the
+/// trapezoidal mean of ∂F/∂α = K τ²/2 + D S, from which Newton's matrix comes.
+pub struct RelativeVelocity<'a> {
+    mobility: &'a InterfaceMatrix,
+    /// P a_obs − W F_prev.
+    drift: InterfaceVector,
+    pub velocity: InterfaceVector,
+    sensitivity: InterfaceMatrix,
+    /// Σ weight · ∂F/∂α over the points so far.
+    slope_sum: InterfaceMatrix,
+}
+
+impl<'a> RelativeVelocity<'a> {
+    pub fn new(problem: &'a CoupledStep) -> Self {
+        let w = &problem.mobility.matrix;
+        RelativeVelocity {
+            mobility: w,
+            drift: problem.other() + problem.trend,
+            velocity: InterfaceVector::zeros(),
+            sensitivity: InterfaceMatrix::zeros(),
+            slope_sum: InterfaceMatrix::zeros(),
+        }
+    }
+
+    /// Takes the point `tau` of the step, with trapezoidal weight `weight`, where the contact
+    /// gives the segment wrenches `force` and the slopes (K, D); then, unless it is the last
+    /// point, advances the relative velocity by `dt`.
+    pub fn advance(&mut self, tau: f64, weight: f64, force: &InterfaceVector, (k, d): (InterfaceMatrix, InterfaceMatrix), dt: Option<f64>) -> Result<(), EngineError> {
+        let force_slope = k * (0.5 * tau * tau) + d * self.sensitivity;
+        self.slope_sum += force_slope * weight;
+        let Some(dt) = dt else { return Ok(()) };
+        let lu = (InterfaceMatrix::identity() - self.mobility * d * dt).lu();
+        let (Some(dv), Some(ds)) = (lu.solve(&((self.mobility * force + self.drift) * dt)), lu.solve(&(self.mobility * force_slope * dt))) else {
+            return Err(EngineError::new("the mobility coupling's sub-step matrix I - dt W D is singular: check coupling.mobility"));
+        };
+        self.velocity += dv;
+        self.sensitivity += ds;
+        Ok(())
+    }
+
+    /// ∂(mean segment wrenches)/∂α over `n` sub-steps.
+    pub fn mean_slope(&self, n: usize) -> InterfaceMatrix {
+        self.slope_sum / n as f64
+    }
 }
 
 /// One step's coupling problem: F̄ = Φ(F̄) with α = W (F̄ − F_prev) + P a_obs.
@@ -227,63 +296,55 @@ pub struct CoupledStep<'a> {
     pub reference: InterfaceVector,
     /// a_obs (zero where the master extrapolates itself).
     pub observed: InterfaceVector,
+    /// The change of the host's other accelerations expected from the last step to this one.
+    pub trend: InterfaceVector,
     pub step: f64,
 }
 
-/// What the coupling asks of the contact: the step integrated along a relative motion, and the
-/// contact's slopes.
+/// What the coupling asks of the contact: the step integrated along a relative motion.
 pub trait CoupledContact {
-    /// Integrates the step along the relative motion of acceleration `alpha`; returns the
-    /// step-mean segment wrenches Φ (interface order).
-    fn pass(&mut self, alpha: &InterfaceVector) -> Result<InterfaceVector, EngineError>;
-    /// ∂(segment wrenches)/∂(pose) and ∂/∂(twist), interface order (pose: position, then small
-    /// rotation in ground axes), where the relative motion `alpha` has taken the segments after
-    /// `tau`.
-    fn slopes(&self, alpha: &InterfaceVector, tau: f64) -> (InterfaceMatrix, InterfaceMatrix);
+    /// Integrates the step with the poses displaced by the constant acceleration `alpha` and
+    /// the relative velocity of [`RelativeVelocity`]; returns the step-mean segment wrenches Φ
+    /// (interface order) and ∂Φ/∂α.
+    fn pass(&mut self, problem: &CoupledStep, alpha: &InterfaceVector) -> Result<(InterfaceVector, InterfaceMatrix), EngineError>;
 }
 
 impl CoupledStep<'_> {
     fn alpha(&self, mean: &InterfaceVector) -> InterfaceVector {
-        self.mobility.matrix * (mean - self.reference) + self.mobility.range * self.observed
+        self.mobility.matrix * (mean - self.reference) + self.mobility.range * self.observed + self.trend
     }
 
-    /// I − ∂Φ/∂F̄ = I − (1/h) ∫ (τ²/2 K(τ) + τ D(τ)) dτ W, with the slopes along the relative
-    /// motion `alpha`: at the step's start only (h²/6 K + h/2 D: cheap, for a contact that
-    /// does not change much within the step), or by Simpson's rule over start, middle and end.
-    fn newton_matrix(&self, contact: &impl CoupledContact, alpha: &InterfaceVector, along: bool) -> InterfaceMatrix {
-        let h = self.step;
-        let slope = if along {
-            let (km, dm) = contact.slopes(alpha, 0.5 * h);
-            let (ke, de) = contact.slopes(alpha, h);
-            ((km + ke) * (h * h / 2.0) + dm * (2.0 * h) + de * h) / 6.0
-        } else {
-            let (k0, d0) = contact.slopes(alpha, 0.0);
-            k0 * (h * h / 6.0) + d0 * (h / 2.0)
-        };
+    /// The host's acceleration from its other loads over the last step, P a_obs − W F_prev.
+    pub fn other(&self) -> InterfaceVector {
+        self.mobility.range * self.observed - self.mobility.matrix * self.reference
+    }
+
+    /// Newton's matrix I − ∂Φ/∂F̄ = I − (∂Φ/∂α) W.
+    fn newton_matrix(&self, slope: &InterfaceMatrix) -> InterfaceMatrix {
         InterfaceMatrix::identity() - slope * self.mobility.matrix
     }
 
-    /// Solves for F̄ by Newton's method, its matrix corrected by Broyden's update after every
-    /// iteration (the slopes are estimates where contacts come or go within the step). The
-    /// contact's last pass is then the solution's (Φ equal to F̄ within the tolerance): `None`;
-    /// or, where no iterate gets there, the best one's: `Some(largest residual component)`, for
-    /// the caller to report (a master that cannot retry the step is better served by the best
-    /// consistent wrench found than by a refused step).
+    /// Solves for F̄ by Newton's method with the linearised pass's derivative. The contact's
+    /// last pass is then the solution's (Φ equal to F̄ within the tolerance): `None`; or, where
+    /// no iterate gets there, the best one's: `Some(largest residual component)`, for the caller
+    /// to report (a master that cannot retry the step is better served by the best consistent
+    /// wrench found than by a refused step).
     pub fn solve(&self, contact: &mut impl CoupledContact) -> Result<Option<f64>, EngineError> {
         let size = |r: &InterfaceVector, f: &InterfaceVector| r.amax() / f.amax().max(1.0);
         let mut mean = self.reference;
         let mut alpha = self.alpha(&mean);
-        let mut residual = mean - contact.pass(&alpha)?;
-        let mut newton = self.newton_matrix(contact, &alpha, false);
-        // What `newton` is at `mean`: a Broyden estimate, the slopes along the motion, or the
-        // residual's own derivative (differences of whole passes: exact, 12 passes).
+        let (phi, slope) = contact.pass(self, &alpha)?;
+        let mut residual = mean - phi;
+        let mut newton = self.newton_matrix(&slope);
+        // What `newton` is at `mean`: the linearised pass's, or the residual's own derivative
+        // (differences of whole passes: exact where contacts come or go within the step, 12
+        // passes).
         #[derive(PartialEq)]
         enum Matrix {
-            Estimate,
-            Along,
+            Linearised,
             Exact,
         }
-        let mut matrix = Matrix::Estimate;
+        let mut matrix = Matrix::Linearised;
         for _ in 0..MAX_ITERATIONS {
             let error = size(&residual, &mean);
             if error <= FIXED_POINT_TOLERANCE {
@@ -298,11 +359,12 @@ impl CoupledStep<'_> {
             let accepted = loop {
                 let trial = mean - update * fraction;
                 let trial_alpha = self.alpha(&trial);
-                let trial_residual = trial - contact.pass(&trial_alpha)?;
+                let (phi, slope) = contact.pass(self, &trial_alpha)?;
+                let trial_residual = trial - phi;
                 // Descent in the residual itself (a relative measure would reward any trial
                 // that merely grows F̄).
                 if trial_residual.norm() < residual.norm() {
-                    break Some((trial, trial_alpha, trial_residual));
+                    break Some((trial, trial_alpha, trial_residual, slope));
                 }
                 if fraction < 1.0 / 64.0 {
                     break None;
@@ -310,24 +372,19 @@ impl CoupledStep<'_> {
                 fraction *= 0.5;
             };
             match accepted {
-                Some((trial, trial_alpha, trial_residual)) => {
-                    let (step, change) = (trial - mean, trial_residual - residual);
+                Some((trial, trial_alpha, trial_residual, slope)) => {
                     (mean, alpha, residual) = (trial, trial_alpha, trial_residual);
-                    newton += (change - newton * step) * step.transpose() / step.norm_squared();
-                    matrix = Matrix::Estimate;
+                    newton = self.newton_matrix(&slope);
+                    matrix = Matrix::Linearised;
                 }
-                // No descent along the estimate: the slopes along the motion afresh, then the
-                // residual's own derivative.
-                None if matrix == Matrix::Estimate => {
-                    newton = self.newton_matrix(contact, &alpha, true);
-                    matrix = Matrix::Along;
-                }
-                None if matrix == Matrix::Along => {
+                // No descent along the linearisation (a contact came or went within the step):
+                // the residual's own derivative.
+                None if matrix == Matrix::Linearised => {
                     let delta = 1e-6 * mean.amax().max(1.0);
                     for j in 0..MOBILITY_SIZE {
                         let mut probe = mean;
                         probe[j] += delta;
-                        let r = probe - contact.pass(&self.alpha(&probe))?;
+                        let r = probe - contact.pass(self, &self.alpha(&probe))?.0;
                         newton.set_column(j, &((r - residual) / delta));
                     }
                     matrix = Matrix::Exact;
@@ -336,7 +393,7 @@ impl CoupledStep<'_> {
             }
         }
         // `mean` is the best iterate (only descents are accepted): make it the last pass.
-        contact.pass(&alpha)?;
+        contact.pass(self, &alpha)?;
         Ok(Some(residual.amax()))
     }
 }

@@ -46,7 +46,7 @@ pub const MAGIC: [u8; 8] = *b"FCSTATE\0";
 /// 2: the dynamics variant carries `outputs_integrated` (and its chain the minimal
 /// formulation's state); 3: the common part carries the mobility coupling's history. Other
 /// versions are refused by name.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 const GUID_LEN: usize = 38;
 const HEADER_LEN: usize = 16 + GUID_LEN;
 const CRC_LEN: usize = 4;
