@@ -25,7 +25,14 @@ The same simulation with OpenSim's SmoothSphereHalfSpaceForce contacts (the same
 per foot and parameters, integrated continuously) runs for comparison.
 
     .venv/bin/python examples/opensim/closed_loop.py [--out DIR] [--start T0 --stop T1]
-        [--steps 1,2,5,10] [--coupling mobility,linear,implicit,explicit] [--no-opensim-contact]
+        [--steps 1,2,5,10] [--coupling mobility,linear,implicit,explicit] [--iterations 8]
+        [--gain-hz 8] [--mobility-period 5] [--repeat N] [--floor-height H]
+        [--no-opensim-contact] [--no-plot] [--fmu FILE]
+
+--mobility-period: ms between the master's computations of J M^-1 J^T (mobility coupling);
+--repeat N: every configuration N times, round after round, the fastest reported (the results
+are the same each time). summary.json gives per run the wall and this process's CPU time per
+simulated second and their ratios to OpenSim's contact of the same run.
 
 Writes DIR (default target/opensim/closed_loop/): closed_loop_<H>ms.csv (time, GRF of both
 feet, pelvis residual actuation), opensim_contact.csv, summary.json, closed_loop.png.
@@ -264,7 +271,7 @@ class Tracker:
 
 
 def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_height: float, ff: dict,
-             gain_hz: float = 8.0, coupling: str = "implicit", iterations: int = 8, mobility_period: float = 0.0) -> dict:
+             gain_hz: float = 8.0, coupling: str = "implicit", iterations: int = 8, mobility_period: float = MOBILITY_PERIOD) -> dict:
     """One closed-loop run over [t0, t1].
 
     contact = 'fmu': at each communication point t the master reads both feet's kinematics,

@@ -351,7 +351,7 @@ impl CoupledStep<'_> {
                 return Ok(None);
             }
             let Some(update) = newton.lu().solve(&residual) else {
-                return Err(EngineError::new("the mobility coupling's Newton matrix I - (h^2/6 K + h/2 D) W is singular: check coupling.mobility"));
+                return Err(EngineError::new("the mobility coupling's Newton matrix I - (dPhi/dalpha) W is singular: check coupling.mobility"));
             };
             // Backtracking: a contact that comes or goes within the step makes Φ kink; halve
             // the update until the residual falls.
