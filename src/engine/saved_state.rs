@@ -272,7 +272,8 @@ mod tests {
     }
 
     /// With the mobility coupling the state carries what the last step leaves it (poses, twists,
-    /// step, held wrench): a restored copy continues bit-identically.
+    /// step, held wrench, the host's other accelerations it measured): a restored copy continues
+    /// bit-identically.
     #[test]
     fn a_coupled_instance_continues_identically_after_a_round_trip() {
         let mut original = Engine::new();
@@ -292,7 +293,7 @@ mod tests {
         }
         let bytes = encode(&original, 0);
         let (mut copy, _) = decode(&bytes).unwrap();
-        assert!(copy.coupling_history.is_some());
+        assert!(copy.coupling_history.is_some_and(|h| h.other.is_some()), "a continued motion: the trend's history is saved too");
         for k in 5..15 {
             drive(&mut original, k);
             drive(&mut copy, k);
