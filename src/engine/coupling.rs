@@ -33,14 +33,14 @@
 //! the step reports it (`fmi2Warning`): a plain master cannot retry a step.
 //!
 //! Why the velocity follows the contact's instantaneous force, not the held mean: on the light
-//! foot the damping slopes c (friction μ f_n / v_t0, Hunt–Crossley dissipation) make c W h of
-//! 3–40 at 1–10 ms. A velocity consistent with the held mean (constant acceleration) turns the
-//! step mean into the trapezoidal rule, whose damped velocity comes back as −(1 − c W h/2) /
-//! (1 + c W h/2) of itself each step: −0.9 at 10 ms, a ring that the full-body loop's tracking
-//! controller tipped into a blow-up. Integrated with the instantaneous force the velocity decays
-//! within the step as the physical one does (to e^(−c W h)), and where a spring acts with the
-//! damping, the host's velocity becomes the spring–damper's creep, since the displacement stays
-//! the host's.
+//! foot the damping slopes c (friction μ f_n / v_t0, Hunt–Crossley dissipation) make c W h
+//! about 4 at 1 ms and 40 at 10 ms. A velocity consistent with the held mean (constant
+//! acceleration) turns the step mean into the trapezoidal rule, whose damped velocity comes
+//! back as −(1 − c W h/2) / (1 + c W h/2) of itself each step: −0.9 at 10 ms, a ring that grew
+//! into a blow-up in the full-body loop at 10 ms. Integrated with the instantaneous force the
+//! velocity decays within the step as the physical one does (to e^(−c W h)), and where a spring
+//! acts with the damping, the host's velocity becomes the spring–damper's creep, since the
+//! displacement stays the host's.
 //!
 //! Before the first step, and where the inputs do not continue the previous step's motion
 //! (see [`CouplingHistory::continued_by`]), F_prev is the wrench at the inputs and a_obs = 0
