@@ -190,6 +190,16 @@ def objective_terms_start(fmu, trials, cal, fixed) -> float:
         ev.free()
 
 
+def parameter_file(result: dict, trials: list[dict], calibrate: list[int], fixed_file: Path | None) -> dict:
+    """The FMU parameter file of an identification: the fixed file's parameters (e.g. a placed
+    sphere set) with the identified ones over them, and where they come from."""
+    fixed = {} if fixed_file is None else json.loads(Path(fixed_file).read_text())["parameters"]
+    return {"description": "contact parameters identified by footcontact-identify", "provenance": {
+        "trials": [str(t["path"]) + ":" + t["side"] for t in trials], "calibration_stances": calibrate,
+        "objective": result["objective"], "evaluations": result["evaluations"]},
+        "parameters": {**fixed, **result["identified"]}}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="footcontact-identify", description=__doc__.split("\n\n")[0])
     ap.add_argument("trials", nargs="+", help="trial CSV files (PATH or PATH:r / PATH:l)")
@@ -214,10 +224,7 @@ def main(argv=None) -> int:
         print(f"footcontact-identify: error: {e}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    pfile = {"description": "contact parameters identified by footcontact-identify", "provenance": {
-        "trials": [str(t["path"]) + ":" + t["side"] for t in trials], "calibration_stances": calibrate,
-        "objective": result["objective"], "evaluations": result["evaluations"]},
-        "parameters": {**({} if args.parameters is None else json.loads(args.parameters.read_text())["parameters"]), **result["identified"]}}
+    pfile = parameter_file(result, trials, calibrate, args.parameters)
     (args.out / "identified_parameters.json").write_text(json.dumps(pfile, indent=1))
     (args.out / "identify_summary.json").write_text(json.dumps(result, indent=1))
     print(f"identified {len(FREE)} parameters on stance(s) {calibrate} in {result['wall_time_s']:.1f} s "

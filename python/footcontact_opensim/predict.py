@@ -433,13 +433,18 @@ def predict(args) -> dict:
             spheres = {s: place(model, *feet[s], s, kin.feet[s], 0.0 if args.floor_height == "auto" else floor_given) for s in SIDES}
         except ValueError as e:
             raise InputError(f"{args.motion}: {e}") from None
-    contact = Contact(fmu, args, kin, spheres)
-    every = max(1, int(round(args.rate / 100.0)))
-    if args.floor_height == "auto":
-        floor = contact.fit_floor(every)
-    else:
-        floor = {"method": "given", "height_m": {s: floor_given for s in SIDES}}
-    raw = {s: contact.run(s, floor["height_m"][s]) for s in SIDES}
+    try:
+        contact = Contact(fmu, args, kin, spheres)
+        every = max(1, int(round(args.rate / 100.0)))
+        if args.floor_height == "auto":
+            floor = contact.fit_floor(every)
+        else:
+            floor = {"method": "given", "height_m": {s: floor_given for s in SIDES}}
+        raw = {s: contact.run(s, floor["height_m"][s]) for s in SIDES}
+    finally:
+        # FMPy extracts the FMU into a new temporary directory per open: a cohort of trials
+        # run in one worker process would otherwise leave one behind per trial.
+        shutil.rmtree(fmu.unzipdir, ignore_errors=True)
     timings["contact_fmu"] = time.perf_counter() - t
 
     t = time.perf_counter()
