@@ -316,7 +316,7 @@ def run_trial(trial: Trial, settings: Settings, out: str, key: str, identificati
     from . import predict
 
     out = Path(out)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     record = {"trial": trial.trial, "subject": trial.subject, "role": trial.role, "side": trial.side, "key": key,
               "outputs": f"trials/{trial.trial}", "worker": worker_id(), "inputs": asdict(trial)}
     try:
@@ -342,12 +342,20 @@ def run_trial(trial: Trial, settings: Settings, out: str, key: str, identificati
         args = predict.arguments().parse_args(argv)
         args.argv = argv
         # A rerun starts from an empty directory: nothing of an earlier, superseded result stays.
+        # predict() builds its outputs in a temporary directory beside (.<trial>.*) and moves
+        # them in at the end; one left there is an attempt that was killed (its worker died).
         shutil.rmtree(out / "trials" / trial.trial, ignore_errors=True)
+        leftovers = sorted((out / "trials").glob(f".{trial.trial}.????????"))  # tempfile's 8 random characters
+        for d in leftovers:
+            shutil.rmtree(d, ignore_errors=True)
+        record["interrupted_attempts_cleaned"] = len(leftovers)
         summary = predict.predict(args)
         record.update(status="ok", error=None, figures=trial_figures(summary))
     except InputError as e:
         record.update(status="failed", error=str(e))
-    record["wall_time_s"] = time.perf_counter() - t0
+    # CPU time beside wall time: on a shared machine the wall time of a task grows with the load,
+    # its CPU time (the worker is one thread) is the cost a projection can use.
+    record["wall_time_s"], record["cpu_time_s"] = time.perf_counter() - t0, time.process_time() - c0
     write_atomic(record_path(out, trial.trial), json.dumps(record, indent=1))
     return record
 
@@ -359,7 +367,7 @@ def run_identification(subject: str, calibration: list[dict], settings: Settings
     from . import identify
 
     out = Path(out)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     directory = out / "subjects" / subject
     record = {"subject": subject, "key": key, "worker": worker_id(), "parameters": f"subjects/{subject}/identified_parameters.json",
               "calibration_trials": [c["trial"] for c in calibration]}
@@ -383,7 +391,9 @@ def run_identification(subject: str, calibration: list[dict], settings: Settings
                       stances=result["stances"])
     except InputError as e:
         record.update(status="failed", error=str(e))
-    record["wall_time_s"] = time.perf_counter() - t0
+    # CPU time beside wall time: on a shared machine the wall time of a task grows with the load,
+    # its CPU time (the worker is one thread) is the cost a projection can use.
+    record["wall_time_s"], record["cpu_time_s"] = time.perf_counter() - t0, time.process_time() - c0
     write_atomic(directory / "identification.json", json.dumps(record, indent=1))
     return record
 
@@ -399,31 +409,36 @@ def subjects_of(trials: list[Trial]) -> dict[str, list[Trial]]:
 
 
 def run_dask(p: Plan, settings: Settings, out: Path, client, retries: int = 1, progress: bool = True) -> dict:
-    """Submits what is not done (with its dependencies) and waits for it; returns counts."""
+    """Submits what is not done (with its dependencies) and waits for it; returns counts.
+
+    The client keeps no future once its result is read: every result is on disk, so when a
+    worker dies Dask reruns only what it was running and the results that tasks still waiting
+    need (the scheduler keeps those for the dependents), not everything that worker ever did."""
     from dask.distributed import as_completed
 
-    out = Path(out)
-    futures, what = [], {}
+    out = Path(out).resolve()
+    pending, what = as_completed(), {}
     skipped = 0
 
     def submit(fn, *args, name, label):
         # The task's key names it on the dashboard; pure=False: a rerun after a failure runs again.
         f = client.submit(fn, *args, key=f"{name}-{uuid.uuid4().hex[:8]}", pure=False, retries=retries)
-        futures.append(f)
+        pending.add(f)
         what[f.key] = label
         return f
 
-    for subject, trials in subjects_of(p.trials).items():
+    def submit_subject(subject, trials) -> int:
+        """The subject's tasks that are not done; returns how many trials are."""
+        n_done = 0
         cal = []
         for t in (t for t in trials if t.role == "calibrate"):
             r = done(record_path(out, t.trial), p.keys[t.trial])
-            if r is not None:
-                skipped += 1
+            n_done += r is not None
             cal.append(r if r is not None else submit(run_trial, t, settings, str(out), p.keys[t.trial], None,
                                                       name=f"calibrate-{t.trial}", label=("trial", t)))
-        ident = None
         predictions = [t for t in trials if t.role == "predict" and done(record_path(out, t.trial), p.keys[t.trial]) is None]
-        skipped += sum(1 for t in trials if t.role == "predict") - len(predictions)
+        n_done += sum(1 for t in trials if t.role == "predict") - len(predictions)
+        ident = None
         if p.subject_keys[subject] is not None:
             ident = done(identification_path(out, subject), p.subject_keys[subject])
             if ident is None:
@@ -431,14 +446,19 @@ def run_dask(p: Plan, settings: Settings, out: Path, client, retries: int = 1, p
                                name=f"identify-{subject}", label=("subject", subject))
         for t in predictions:
             submit(run_trial, t, settings, str(out), p.keys[t.trial], ident, name=f"predict-{t.trial}", label=("trial", t))
+        return n_done
+
+    for subject, trials in subjects_of(p.trials).items():
+        skipped += submit_subject(subject, trials)
+    total = pending.count()
 
     bar = None
-    if progress and futures:
+    if progress and total:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(futures), unit="task", desc="cohort", file=sys.stderr)
+        bar = tqdm(total=total, unit="task", desc="cohort", file=sys.stderr)
     failed = 0
-    for f in as_completed(futures):
+    for f in pending:
         kind, item = what[f.key]
         try:
             r = f.result()
@@ -446,12 +466,13 @@ def run_dask(p: Plan, settings: Settings, out: Path, client, retries: int = 1, p
         except Exception as e:  # raised after Dask's retries (or a worker lost too often: KilledWorker)
             failed += 1
             write_failure(out, kind, item, p, e)
+        f.release()
         if bar is not None:
             bar.update(1)
             bar.set_postfix(failed=failed)
     if bar is not None:
         bar.close()
-    return {"tasks_run": len(futures), "trials_skipped_done": skipped, "tasks_failed": failed}
+    return {"tasks_run": total, "trials_skipped_done": skipped, "tasks_failed": failed}
 
 
 def write_failure(out: Path, kind: str, item, p: Plan, e: BaseException):
@@ -469,7 +490,7 @@ def write_failure(out: Path, kind: str, item, p: Plan, e: BaseException):
 def run_plain(p: Plan, settings: Settings, out: Path) -> dict:
     """The same tasks in one process, one after the other (the baseline of Dask's overhead;
     also a way to debug a trial). Same skipping of what is done."""
-    out = Path(out)
+    out = Path(out).resolve()
     run = skipped = failed = 0
     for subject, trials in subjects_of(p.trials).items():
         cal = []
@@ -513,7 +534,7 @@ def summarise(p: Plan, out: Path, plots: bool = True) -> dict:
         if r is None or r.get("key") != p.keys[t.trial]:
             r = {"status": "not run", "error": "no record for today's inputs (interrupted?)"}
         row = {"trial": t.trial, "subject": t.subject, "role": t.role, "side": t.side, "status": r["status"], "error": r.get("error") or "",
-               "wall_time_s": r.get("wall_time_s"), "worker_pid": r.get("worker", {}).get("pid"), "parameters": r.get("parameters", "")}
+               "wall_time_s": r.get("wall_time_s"), "cpu_time_s": r.get("cpu_time_s"), "worker_pid": r.get("worker", {}).get("pid"), "parameters": r.get("parameters", "")}
         fig = r.get("figures", {})
         row["complete_stances"] = fig.get("complete_stances", 0)
         row.update(fig.get("mean_over_complete_stances", {}))
@@ -660,6 +681,9 @@ def main(argv=None) -> int:
         trials = read_manifest(args.manifest)
         settings = Settings(str(args.fmu.resolve()), args.spheres, args.rate, args.cutoff, args.evaluations)
         p = plan(trials, settings)
+        # Absolute: the workers (another directory, another machine) and the FMU (which resolves
+        # a relative parameters.file against its resources) read the paths in the records.
+        args.out = args.out.resolve()
         args.out.mkdir(parents=True, exist_ok=True)
         if args.no_dask:
             counts = run_plain(p, settings, args.out)

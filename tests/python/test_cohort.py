@@ -230,3 +230,24 @@ def test_json_manifest_reads_as_the_csv_one(trials_dir, tmp_path):
     (tmp_path / "twice.json").write_text(json.dumps([rows[0], rows[0]]))
     with pytest.raises(cohort.ManifestError, match="trial names used twice: a_cal"):
         cohort.read_manifest(tmp_path / "twice.json")
+
+
+def test_the_command_on_a_running_scheduler_prints_the_dashboard_and_the_failures(fmu_path, trials_dir, client, tmp_path, capsys):
+    """`footcontact-cohort --scheduler ADDRESS` (here the LocalCluster's): exit 0 with failed trials,
+    one FAILED line each with its error, the summary table with them."""
+    rows = [r for r in manifest_rows() if r["trial"] in ("a_missing_motion", "b_cal", "b_walk")]
+    for r in rows:
+        for k in ("model", "motion", "loads"):
+            r[k] = str(trials_dir / r[k]) if r[k] else ""
+    write_manifest(tmp_path / "m.csv", rows)
+    code = cohort.main([str(tmp_path / "m.csv"), "--scheduler", client.scheduler.address, "--fmu", fmu_path,
+                        "--out", str(tmp_path / "out"), "--quiet"])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert f"Dask: 2 workers, dashboard {client.dashboard_link}" in text
+    assert "3 trials: 0 ok, 3 failed" in text
+    for trial in ("a_missing_motion", "b_cal", "b_walk"):
+        assert f"FAILED {trial}: {BAD[trial]}" in text or (f"FAILED {trial}: " in text and BAD[trial] in text)
+    with open(tmp_path / "out" / "cohort_summary.csv") as f:
+        table = {r["trial"]: r for r in csv.DictReader(f)}
+    assert set(table) == {"a_missing_motion", "b_cal", "b_walk"} and all(r["status"] == "failed" and r["error"] for r in table.values())
