@@ -427,13 +427,13 @@ def predict(args) -> dict:
 
     t = time.perf_counter()
     fmu = FMUFile.open(args.fmu)
-    spheres = None
-    if args.spheres == "auto":
-        try:
-            spheres = {s: place(model, *feet[s], s, kin.feet[s], 0.0 if args.floor_height == "auto" else floor_given) for s in SIDES}
-        except ValueError as e:
-            raise InputError(f"{args.motion}: {e}") from None
     try:
+        spheres = None
+        if args.spheres == "auto":
+            try:
+                spheres = {s: place(model, *feet[s], s, kin.feet[s], 0.0 if args.floor_height == "auto" else floor_given) for s in SIDES}
+            except ValueError as e:
+                raise InputError(f"{args.motion}: {e}") from None
         contact = Contact(fmu, args, kin, spheres)
         every = max(1, int(round(args.rate / 100.0)))
         if args.floor_height == "auto":

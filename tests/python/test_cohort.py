@@ -86,14 +86,14 @@ def executing(dask_worker):
 
 
 def kill_during_a_prediction(client, killed: dict, stop: threading.Event):
-    """Waits until a worker has been running a prediction task for 1 s, then SIGKILLs its process
+    """Waits until a worker has been running a prediction task for 0.5 s, then SIGKILLs its process
     (the nanny starts a new one; the scheduler gives the task to a worker again)."""
     seen = {}
     while not stop.is_set():
         for addr, (pid, keys) in client.run(executing).items():
             for k in keys:
                 if k.startswith("predict-"):
-                    if k in seen and time.monotonic() - seen[k] > 1.0:
+                    if k in seen and time.monotonic() - seen[k] > 0.5:
                         killed.update(pid=pid, key=k, address=addr)
                         os.kill(pid, signal.SIGKILL)
                         return
@@ -120,7 +120,7 @@ def test_cohort_on_two_workers_with_a_killed_worker_bad_trials_and_resume(fmu_pa
     finally:
         stop.set()
         killer.join()
-    assert killed, "no prediction task ran for 1 s: the kill did not happen"
+    assert killed, "no prediction task ran for 0.5 s: the kill did not happen"
     # 7 trials and 2 identifications.
     assert counts["tasks_run"] == 9 and counts["trials_skipped_done"] == 0
     summary = cohort.summarise(plan, out)
