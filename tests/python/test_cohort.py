@@ -251,3 +251,39 @@ def test_the_command_on_a_running_scheduler_prints_the_dashboard_and_the_failure
     with open(tmp_path / "out" / "cohort_summary.csv") as f:
         table = {r["trial"]: r for r in csv.DictReader(f)}
     assert set(table) == {"a_missing_motion", "b_cal", "b_walk"} and all(r["status"] == "failed" and r["error"] for r in table.values())
+
+
+def test_the_mirrored_walk_swaps_the_feet_and_reflects_across_the_sagittal_plane(trials_dir, tmp_path):
+    ik, ikm = fo.read_sto(trials_dir / "ik.mot"), fo.read_sto(trials_dir / "ik_mirrored.mot")
+    np.testing.assert_array_equal(ikm["time"], ik["time"])
+    for a, b in (("hip_flexion_l", "hip_flexion_r"), ("knee_angle_r_beta", "knee_angle_l_beta"), ("arm_add_r", "arm_add_l"),
+                 ("pelvis_tilt", "pelvis_tilt"), ("pelvis_tx", "pelvis_tx"), ("lumbar_extension", "lumbar_extension")):
+        np.testing.assert_array_equal(ikm[a], ik[b], err_msg=a)
+    for c in ("pelvis_list", "pelvis_rotation", "pelvis_tz", "lumbar_bending", "lumbar_rotation"):
+        np.testing.assert_array_equal(ikm[c], -ik[c], err_msg=c)
+    grf, grfm = fo.read_sto(trials_dir / "grf.mot"), fo.read_sto(trials_dir / "grf_mirrored.mot")
+    for a, b, sign in (("ground_force_l_vy", "ground_force_r_vy", 1), ("ground_force_l_vz", "ground_force_r_vz", -1),
+                       ("ground_force_r_pz", "ground_force_l_pz", -1), ("ground_force_r_px", "ground_force_l_px", 1),
+                       ("ground_torque_l_y", "ground_torque_r_y", -1), ("ground_torque_l_x", "ground_torque_r_x", -1),
+                       ("ground_torque_l_z", "ground_torque_r_z", 1)):
+        np.testing.assert_array_equal(grfm[a], sign * grf[b], err_msg=a)
+    # Twice is the original.
+    shutil.copy(trials_dir / "ik_mirrored.mot", tmp_path / "ik.mot")
+    shutil.copy(trials_dir / "grf_mirrored.mot", tmp_path / "grf.mot")
+    shutil.copy(trials_dir / "grf.xml", tmp_path / "grf.xml")
+    synthetic_cohort.mirror(tmp_path)
+    twice = fo.read_sto(tmp_path / "ik_mirrored.mot")
+    for c in ik:
+        np.testing.assert_array_equal(twice[c], ik[c], err_msg=c)
+
+
+def test_the_synthetic_manifest_has_one_calibration_per_subject_and_froude_scaled_windows():
+    rows = synthetic_cohort.manifest_rows(synthetic_cohort.SCALES)
+    assert len(rows) == 54 and len({r["trial"] for r in rows}) == 54
+    cal = [r for r in rows if r["role"] == "calibrate"]
+    assert [r["subject"] for r in cal] == [f"s{round(100 * s):03d}" for s in synthetic_cohort.SCALES]
+    assert all(r["motion"].endswith("/ik.mot") and r["side"] == "r" and float(r["start"]) < 0.267 * np.sqrt(float(r["subject"][1:]) / 100)
+               for r in cal)
+    s080 = {r["trial"]: r for r in rows if r["subject"] == "s080"}
+    assert float(s080["s080_mirrored_l1"]["stop"]) == pytest.approx(1.70 * np.sqrt(0.8), abs=1e-4)
+    assert s080["s080_mirrored_l1"]["side"] == "r" and s080["s080_walk_l1"]["side"] == "l"
