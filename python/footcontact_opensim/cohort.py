@@ -199,7 +199,7 @@ def code_digest() -> str:
     change in the method redoes the cohort."""
     h = hashlib.sha256()
     for f in sorted(Path(__file__).parent.glob("*.py")):
-        if f.name not in ("cohort.py", "synthetic_cohort.py"):
+        if f.name not in ("cohort.py", "cohort_bench.py", "synthetic_cohort.py"):
             h.update(f.name.encode() + f.read_bytes())
     return h.hexdigest()
 
