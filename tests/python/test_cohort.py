@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import footcontact_opensim as fo
-from footcontact_opensim import cohort, predict, synthetic_cohort
+from footcontact_opensim import cohort, cohort_bench, synthetic_cohort
 
 fo.quiet_opensim()
 
@@ -145,16 +145,13 @@ def test_cohort_on_two_workers_with_a_killed_worker_bad_trials_and_resume(fmu_pa
     assert rec["a_no_plates"]["figures"]["stances"] == {} and "moment_rms_diff_Nm_per_kg" not in rec["a_no_plates"]["figures"]
     assert rec["a_walk"]["parameters"] == "subjects/a/identified_parameters.json"
 
-    # The killed trial's result is the undisturbed one: the same prediction in this process.
+    # The results are the undisturbed ones: the same tasks in a plain loop in this process give
+    # every trial's outputs byte for byte, the same figures, errors and parameters.
     ref = tmp_path / "undisturbed"
-    t = next(t for t in plan.trials if t.trial == trial_killed)
-    argv = ["--fmu", fmu_path, "--model", t.model, "--motion", t.motion, "--loads", t.loads or "none", "--spheres", "fmu",
-            "--start", str(t.start), "--stop", str(t.stop), "--parameters", str(out / "subjects/a/identified_parameters.json"),
-            "--out", str(ref), "--no-plot"]
-    assert predict.main(argv) == 0
-    got, want = fo.read_sto(out / "trials" / trial_killed / "grf_predicted.mot"), fo.read_sto(ref / "grf_predicted.mot")
-    for col in want:
-        np.testing.assert_array_equal(got[col], want[col], err_msg=col)
+    assert cohort.run_plain(plan, settings, ref)["tasks_run"] == 9
+    same, text = cohort_bench.compare(out, ref)
+    assert same, text
+    assert (ref / "trials" / trial_killed / "grf_predicted.mot").is_file()
 
     # Run 2, the same manifest: the done trials are skipped (their records untouched), the
     # failed ones are tried again and fail again.
