@@ -10,24 +10,32 @@
 //! - [`torsional_spring`]: the MTP spring–damper as generalised forces;
 //! - [`system`]: entities, bodies, prescribed (driven) entities, the driver's reaction;
 //! - [`integrator`]: index-3 augmented Lagrangian, trapezoidal rule, projections, step control;
+//! - [`chain`]: the chain's parameters: segments, joint geometry, formulation;
 //! - [`minimal_coordinate`]: the same chain in its one free coordinate, the MTP angle (fast);
-//! - [`foot`]: the foot chain: geometry, driving from the knee/shank/ankle inputs, contact.
+//! - [`model`]: the parameters as a multibody system, contact forces, outputs at a state;
+//! - [`minimal_stepping`]: a step in the minimal coordinate;
+//! - [`foot`]: the forward-dynamics foot: its state, stepping and snapshots.
 //!
 //! Plain Rust, no FFI.
 
 pub mod body;
+pub mod chain;
 pub mod drive;
 pub mod constraint;
 pub mod foot;
 pub mod integrator;
 pub mod minimal_coordinate;
+pub mod minimal_stepping;
+pub mod model;
 pub mod natural_coordinates;
 pub mod presets;
 pub mod system;
 pub mod torsional_spring;
 
 pub use drive::{unit_quaternion, Drive, DriveSample, Extrapolated, Hermite, Trajectory};
-pub use foot::{ChainGeometry, Coordinates, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, MtpJoint, SegmentInertia};
+pub use chain::{ChainGeometry, FootParameters, Formulation, MtpJoint, SegmentInertia};
+pub use foot::FootDynamics;
+pub use model::{Coordinates, FootModel, FootOutputs};
 pub use integrator::{Integrator, IntegratorSettings, State, Statistics};
 
 /// A bad parameter or a failed integration, with a message naming what and why.

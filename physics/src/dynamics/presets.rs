@@ -19,7 +19,8 @@
 //!   not printed (see [`paper_contact`] and [`PAPER_MTP`]).
 use nalgebra::Matrix3;
 
-use super::foot::{ChainGeometry, FootModel, FootParameters, Formulation, MtpJoint, SegmentInertia};
+use super::chain::{ChainGeometry, FootParameters, Formulation, MtpJoint, SegmentInertia};
+use super::model::FootModel;
 use super::{DynamicsError, IntegratorSettings};
 use crate::contact::{presets::sphere_preset, ContactModel, Floor, FrictionLaw, NormalLaw, Sphere, UpAxis, Vec3};
 
@@ -53,7 +54,7 @@ pub fn bundled_segments() -> (SegmentInertia, SegmentInertia, SegmentInertia) {
     let calcn = SegmentInertia { mass: 1.41572353, com: Vec3::from(HINDFOOT_COM), inertia: diag(0.0015856104, 0.0044170574, 0.0046435732) };
     let talus = SegmentInertia {
         mass: 0.1132578824,
-        com: super::foot::ChainGeometry::bundled_subject().ankle_in_hindfoot,
+        com: super::chain::ChainGeometry::bundled_subject().ankle_in_hindfoot,
         inertia: diag(0.0011325788, 0.0011325788, 0.0011325788),
     };
     let toes = SegmentInertia { mass: 0.2453165733, com: Vec3::from(TOES_COM), inertia: diag(0.0007140909, 0.0008273488, 0.0011325788) };

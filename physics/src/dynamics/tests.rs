@@ -7,7 +7,9 @@ use nalgebra::{DVector, Matrix3, Unit};
 
 use super::body::Body;
 use super::drive::{DriveSample, Extrapolated, Hermite};
-use super::foot::{add_contact_forces, ChainGeometry, FootDynamics, FootModel, FootParameters, Formulation, MtpJoint, SegmentInertia};
+use super::chain::{ChainGeometry, FootParameters, Formulation, MtpJoint, SegmentInertia};
+use super::foot::FootDynamics;
+use super::model::{add_contact_forces, FootModel};
 use super::integrator::{Integrator, IntegratorSettings, State};
 use super::natural_coordinates::{Element, EntityKind};
 use super::system::{Forcing, SystemBuilder};
