@@ -34,7 +34,7 @@ if ! .venv/bin/python -c 'import sys; sys.exit(sys.version_info < (3, 9))' >/dev
   "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
-# The project's Python package (python/: footcontact_opensim, the footcontact-predict command),
+# The project's Python package (python/: footcontact_opensim, the footcontact-* commands),
 # editable so that it reads the repository's data and FMU in place.
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -e python/
 # fmu_build's own test validates a packaged FMU with FMPy: give it this venv and make it required.

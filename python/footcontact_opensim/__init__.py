@@ -1,8 +1,9 @@
 """OpenSim <-> FootContact FMU: frames, units and forces done once.
 
-The package of the project's OpenSim tools. This module is shared by the OpenSim workflows in
-`examples/opensim/` (`inverse_dynamics.py`, `closed_loop.py`), by the prediction tool
-(`footcontact_opensim.predict`, the `footcontact-predict` command) and by the tests.
+The package of the project's OpenSim tools. This module is shared by the OpenSim workflows
+(`footcontact_opensim.inverse_dynamics` and `.closed_loop`, the `footcontact-inverse-dynamics` and
+`footcontact-closed-loop` commands), by the prediction tool (`footcontact_opensim.predict`, the
+`footcontact-predict` command) and by the tests.
 
 Conventions (both sides use them, so the mapping is an identity of quantities, not a
 transformation): OpenSim ground is X forward, Y up, Z right, SI units. The FMU's inputs for a
@@ -23,7 +24,7 @@ body origin and add the moment as a pure torque.
 - `SegmentWrenchActuators`: the FMU's segment wrenches applied to calcn/toes in a forward
   simulation (scalar Point/TorqueActuators with overridden actuation, one per axis);
   `FootContactFMU.wrench_jacobian`, `segment_mobility`: the FMU's wrench derivatives and the
-  feet's mobility J M^-1 J^T, for an implicit coupling (closed_loop.py).
+  feet's mobility J M^-1 J^T, for an implicit coupling (`closed_loop`).
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ def side_parameters(side: str) -> dict:
 
 def moco_spheres_right() -> list[dict]:
     """The opensim-moco-6 spheres (right foot, segment frames) from the vendored JSON: the
-    FMU's default preset, and OpenSim's own contact spheres in closed_loop.py."""
+    FMU's default preset, and OpenSim's own contact spheres in `closed_loop`."""
     return json.loads(SPHERES_FILE.read_text())["spheres"]
 
 

@@ -1,4 +1,4 @@
-"""The OpenSim workflows (examples/opensim/) and their helper, with the subject's OpenSim model:
+"""The OpenSim workflows (footcontact_opensim.inverse_dynamics, .closed_loop) and their helper, with the subject's OpenSim model:
 frames against the vendored kinematics, the left foot as the mirror image, workflow 1 (ID
 without force plates) and workflow 2 (closed loop) on short windows, and the FMU's segment
 wrenches applied in OpenSim against the FMU's total ground reaction."""
@@ -6,18 +6,14 @@ wrenches applied in OpenSim against the FMU's total ground reaction."""
 from __future__ import annotations
 
 import json
-import sys
 
 import numpy as np
 import opensim as osim
 import pytest
 
-from footcontact_testlib import KINEMATICS_CSV, ROOT, read_csv_columns
-
-sys.path.insert(0, str(ROOT / "examples" / "opensim"))
-import closed_loop  # noqa: E402
-import footcontact_opensim as fo  # noqa: E402
-import inverse_dynamics  # noqa: E402
+import footcontact_opensim as fo
+from footcontact_opensim import closed_loop, inverse_dynamics
+from footcontact_testlib import KINEMATICS_CSV, read_csv_columns
 
 fo.quiet_opensim()
 FLOOR = -0.00757  # the main job's stance-1 floor; the workflows' own fit is not under test here
@@ -94,7 +90,7 @@ def custom_sphere_parameters() -> dict:
 def test_left_foot_is_the_mirror_of_the_right(fmu):
     """The left-foot configuration (side_parameters('l')) driven by the mirrored right-foot
     kinematics gives the mirrored ground reaction, sample by sample; and the JSON spheres that
-    closed_loop.py gives OpenSim's own contact are the FMU's default preset."""
+    the closed loop gives OpenSim's own contact are the FMU's default preset."""
     kin = read_csv_columns(KINEMATICS_CSV)
     sel = slice(400, 1700, 5)  # right stance 1 at 400 Hz
     cols = [f"{fo.SEGMENT_BODIES[n.split('.')[0]]}_{dict(position='p', orientation='q', velocity='v', angular_velocity='w')[n.split('.')[1]]}{n[-1]}" for n in fo.INPUT_NAMES]
@@ -115,7 +111,7 @@ def test_left_foot_is_the_mirror_of_the_right(fmu):
 @pytest.fixture(scope="module")
 def workflow1(fmu_path, tmp_path_factory):
     out = tmp_path_factory.mktemp("inverse_dynamics")
-    summary = inverse_dynamics.main(
+    summary = inverse_dynamics.workflow(
         ["--fmu", fmu_path, "--start", "0.45", "--stop", "0.55", "--floor-height", str(FLOOR), "--out", str(out), "--no-plot"]
     )
     return out, summary
@@ -261,7 +257,7 @@ def test_workflow2_closed_loop_short_window(fmu_path, tmp_path):
     """30 ms of right mid-stance closed loop at a 1 ms communication step (implicit coupling),
     and the same with OpenSim's own contact: finite states, GRF within physical bounds, the
     model on its track."""
-    summary = closed_loop.main(
+    summary = closed_loop.workflow(
         ["--fmu", fmu_path, "--start", "0.50", "--stop", "0.53", "--steps", "1", "--coupling", "implicit",
          "--out", str(tmp_path), "--no-plot"]
     )
@@ -286,7 +282,7 @@ def test_workflow2_plain_master_with_the_mobility_coupling(fmu_path, tmp_path):
     integration per step) and the FMU's mobility coupling at 2 and 5 ms: stable, on track, and
     the right foot's vertical force (means over the steps) within 5 % of body weight (RMS) of the
     implicit 1 ms reference; the linearly implicit master at 2 ms too."""
-    summary = closed_loop.main(
+    summary = closed_loop.workflow(
         ["--fmu", fmu_path, "--start", "0.50", "--stop", "0.60", "--steps", "1,2,5", "--coupling", "implicit,mobility,linear",
          "--out", str(tmp_path), "--no-plot", "--no-opensim-contact"]
     )

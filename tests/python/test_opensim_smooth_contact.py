@@ -8,17 +8,14 @@ the contact point OpenSim applies the force at)."""
 from __future__ import annotations
 
 import json
-import sys
 
 import numpy as np
 import opensim as osim
 import pytest
 from scipy.spatial.transform import Rotation
 
-from footcontact_testlib import ROOT, OutputReader, Slave
-
-sys.path.insert(0, str(ROOT / "examples" / "opensim"))
-import footcontact_opensim as fo  # noqa: E402
+import footcontact_opensim as fo
+from footcontact_testlib import OutputReader, Slave
 
 fo.quiet_opensim()
 FLOOR = -0.00757  # a floor height at which the trial's stances load the Moco spheres
@@ -54,7 +51,7 @@ def fmu_parameters(p: dict) -> dict:
 class OpenSimSpheres:
     """calcn and toes as free bodies of a bare OpenSim model, with the Moco spheres and one
     SmoothSphereHalfSpaceForce each against a half-space at the floor height (as Moco's
-    example3DWalking and closed_loop.py build it)."""
+    example3DWalking and footcontact-closed-loop build it)."""
 
     def __init__(self, p: dict):
         model = osim.Model()

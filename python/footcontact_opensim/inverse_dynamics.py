@@ -1,4 +1,5 @@
-"""Workflow 1: inverse dynamics of the bundled walking trial without force plates.
+"""footcontact-inverse-dynamics: workflow 1, inverse dynamics of the bundled walking trial without
+force plates.
 
 The IK motion is played through the subject's OpenSim model; at every force-plate sample the
 calcn/toes kinematics of both feet drive two FootContact FMU instances (FMPy FMU2Slave); their
@@ -11,10 +12,12 @@ sole 5-9 mm above it in mid-stance (data README). One floor offset is fitted on 
 stance 1 only (vertical GRF RMS, as `footcontact walk` does); right stance 2 and the left stance
 are held out and reported separately. `--floor-height H` uses a given value instead.
 
-    .venv/bin/python examples/opensim/inverse_dynamics.py [--out DIR] [--start T0 --stop T1]
+    footcontact-inverse-dynamics [--out DIR] [--start T0 --stop T1] [--floor-height H]
+        [--no-plot] [--fmu FILE]
 
 Writes DIR (default target/opensim/inverse_dynamics/): grf_predicted.mot/.xml, grf_measured.xml,
-coordinates_filtered.sto, id_measured.sto, id_predicted.sto, summary.json, id.png.
+coordinates_filtered.sto, id_measured.sto, id_predicted.sto, summary.json, id.png and
+pelvis_residuals.png (not with --no-plot).
 """
 
 from __future__ import annotations
@@ -27,21 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import footcontact_opensim as fo  # noqa: E402
+import footcontact_opensim as fo
+from .predict import SAGITTAL, STANCE_THRESHOLD, default_fmu, rms
 
-SAGITTAL = ["hip_flexion", "knee_angle", "ankle_angle"]
+PROG = "footcontact-inverse-dynamics"
 PELVIS_FORCES = ["pelvis_tx_force", "pelvis_ty_force", "pelvis_tz_force"]
 PELVIS_MOMENTS = ["pelvis_tilt_moment", "pelvis_list_moment", "pelvis_rotation_moment"]
-STANCE_THRESHOLD = 20.0  # N, as the data README defines stance
 FIT_BRACKET = (-0.03, 0.01)  # m
-
-
-def default_fmu() -> Path:
-    import os
-
-    target = Path(os.environ.get("CARGO_TARGET_DIR", fo.ROOT / "target"))
-    return (target if target.is_absolute() else fo.ROOT / target) / "fmu" / "FootContact.fmu"
 
 
 def stances(time: np.ndarray, fy: np.ndarray) -> list[tuple[float, float]]:
@@ -133,20 +128,16 @@ def save_figure(fig, path: Path):
     plt.close(fig)
 
 
-def workflow_arguments(doc: str, out: str, start: float, stop: float) -> argparse.ArgumentParser:
+def workflow_arguments(prog: str, doc: str, out: str, start: float, stop: float) -> argparse.ArgumentParser:
     """The options both OpenSim workflows take: --fmu, --out (under target/opensim/), --start,
     --stop (s), --no-plot."""
-    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
-    ap.add_argument("--fmu", type=Path, default=default_fmu())
-    ap.add_argument("--out", type=Path, default=fo.ROOT / "target" / "opensim" / out)
-    ap.add_argument("--start", type=float, default=start)
-    ap.add_argument("--stop", type=float, default=stop)
-    ap.add_argument("--no-plot", action="store_true")
+    ap = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
+    ap.add_argument("--fmu", type=Path, default=default_fmu(), help="the FootContact FMU (default: %(default)s)")
+    ap.add_argument("--out", type=Path, default=fo.ROOT / "target" / "opensim" / out, help="output directory (default: %(default)s)")
+    ap.add_argument("--start", type=float, default=start, help="window start (s; default: %(default)s)")
+    ap.add_argument("--stop", type=float, default=stop, help="window end (s; default: %(default)s)")
+    ap.add_argument("--no-plot", action="store_true", help="write no figures")
     return ap
-
-
-def rms(x) -> float:
-    return float(np.sqrt(np.mean(np.square(x))))
 
 
 def compare_id(measured: dict, predicted: dict, mass: float, windows: dict) -> dict:
@@ -229,8 +220,9 @@ def plot_residuals(path: Path, id_m, id_p):
     save_figure(fig, path)
 
 
-def main(argv=None) -> dict:
-    ap = workflow_arguments(__doc__, "inverse_dynamics", 0.2, 2.25)
+def workflow(argv=None) -> dict:
+    """The workflow with the command's options `argv`; returns what it writes to summary.json."""
+    ap = workflow_arguments(PROG, __doc__, "inverse_dynamics", 0.2, 2.25)
     ap.add_argument("--floor-height", default="fit", help="'fit' (on right stance 1) or a height in m")
     args = ap.parse_args(argv)
 
@@ -290,7 +282,7 @@ def main(argv=None) -> dict:
                 windows[f"{label} stance {k}{held}"] = clipped
 
     summary = {
-        "command": "examples/opensim/inverse_dynamics.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": f"{PROG} " + " ".join(argv if argv is not None else sys.argv[1:]),
         "window_s": [float(times[0]), float(times[-1])],
         "plate_covered_window_s": list(covered),
         "samples": len(times),
@@ -311,5 +303,11 @@ def main(argv=None) -> dict:
     return summary
 
 
+
+def main(argv=None) -> int:
+    workflow(argv)
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

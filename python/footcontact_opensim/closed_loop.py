@@ -1,5 +1,5 @@
-"""Workflow 2: closed-loop forward co-simulation of the full-body OpenSim model with two
-FootContact FMU instances.
+"""footcontact-closed-loop: workflow 2, closed-loop forward co-simulation of the full-body OpenSim
+model with two FootContact FMU instances.
 
 OpenSim integrates the subject's model with the muscles replaced by one CoordinateActuator
 per independent coordinate (the pelvis's six included, i.e. residual actuators). Controller
@@ -24,7 +24,7 @@ with one of four couplings (`--coupling`):
 The same simulation with OpenSim's SmoothSphereHalfSpaceForce contacts (the same six spheres
 per foot and parameters, integrated continuously) runs for comparison.
 
-    .venv/bin/python examples/opensim/closed_loop.py [--out DIR] [--start T0 --stop T1]
+    footcontact-closed-loop [--out DIR] [--start T0 --stop T1]
         [--steps 1,2,5,10] [--coupling mobility,linear,implicit,explicit] [--iterations 8]
         [--gain-hz 8] [--mobility-period 5] [--repeat N] [--floor-height H]
         [--no-opensim-contact] [--no-plot] [--fmu FILE]
@@ -34,8 +34,9 @@ per foot and parameters, integrated continuously) runs for comparison.
 are the same each time). summary.json gives per run the wall and this process's CPU time per
 simulated second and their ratios to OpenSim's contact of the same run.
 
-Writes DIR (default target/opensim/closed_loop/): closed_loop_<H>ms.csv (time, GRF of both
-feet, pelvis residual actuation), opensim_contact.csv, summary.json, closed_loop.png.
+Writes DIR (default target/opensim/closed_loop/): closed_loop_<coupling>_<H>ms.csv and
+opensim_contact.csv (time, GRF of both feet, pelvis residual actuation, pelvis tracking error),
+summary.json, closed_loop.png (not with --no-plot).
 """
 
 from __future__ import annotations
@@ -49,10 +50,11 @@ from pathlib import Path
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import footcontact_opensim as fo  # noqa: E402
-from inverse_dynamics import rms, save_figure, workflow_arguments  # noqa: E402
+import footcontact_opensim as fo
+from .inverse_dynamics import save_figure, workflow_arguments
+from .predict import rms
 
+PROG = "footcontact-closed-loop"
 CONTROL_STEP = 0.001  # s
 # A run counts as blown up when a state is not finite, the pelvis leaves the IK track by more
 # than this, or a foot's vertical GRF exceeds this many body weights.
@@ -507,19 +509,20 @@ def plot(path: Path, runs: list[dict], measured: dict):
     save_figure(fig, path)
 
 
-def main(argv=None) -> dict:
-    ap = workflow_arguments(__doc__, "closed_loop", 0.45, 1.95)
+def workflow(argv=None) -> dict:
+    """The workflow with the command's options `argv`; returns what it writes to summary.json."""
+    ap = workflow_arguments(PROG, __doc__, "closed_loop", 0.45, 1.95)
     ap.add_argument("--steps", default="1,2,5,10", help="communication steps in ms (multiples of 1 ms)")
-    ap.add_argument("--floor-height", type=float, default=DEFAULT_FLOOR)
+    ap.add_argument("--floor-height", type=float, default=DEFAULT_FLOOR, help="floor height (m; default: %(default)s)")
     ap.add_argument("--coupling", default="mobility,linear,implicit,explicit", help="FMU coupling schemes to run: mobility, linear, implicit, explicit")
     ap.add_argument("--iterations", type=int, default=8, help="at most this many Newton iterations per step (implicit coupling)")
-    ap.add_argument("--gain-hz", type=float, default=8.0)
+    ap.add_argument("--gain-hz", type=float, default=8.0, help="tracking controller's frequency f (Hz; default: %(default)s)")
     ap.add_argument("--mobility-period", type=float, default=MOBILITY_PERIOD * 1e3,
                     help="mobility coupling: recompute J M^-1 J^T after this many ms (0: every step)")
     ap.add_argument("--repeat", type=int, default=1,
                     help="run every configuration this many times, interleaved, and report the fastest "
                     "(timings on a shared machine; the results are the same every time)")
-    ap.add_argument("--no-opensim-contact", action="store_true")
+    ap.add_argument("--no-opensim-contact", action="store_true", help="skip the comparison run with OpenSim's own contact")
     args = ap.parse_args(argv)
 
     import opensim as osim
@@ -551,7 +554,7 @@ def main(argv=None) -> dict:
         runs.append(run)
 
     summary = {
-        "command": "examples/opensim/closed_loop.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": f"{PROG} " + " ".join(argv if argv is not None else sys.argv[1:]),
         "window_s": list(window),
         "floor_height_m": args.floor_height,
         "controller": {"control_step_s": CONTROL_STEP, "gain_hz": args.gain_hz, "feedforward": "OpenSim ID with measured loads"},
@@ -588,5 +591,11 @@ def main(argv=None) -> dict:
     return summary
 
 
+
+def main(argv=None) -> int:
+    workflow(argv)
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
