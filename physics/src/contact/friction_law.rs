@@ -79,6 +79,11 @@ impl FrictionForce {
     pub fn magnitude(&self) -> f64 {
         self.coulomb + self.stribeck + self.viscous
     }
+
+    /// Power dissipated at slip velocity `slip`, W: −f·v (≥ 0 for a force opposing the slip).
+    pub fn dissipated_power(&self, slip: &Vec3) -> f64 {
+        -self.force.dot(slip)
+    }
 }
 
 /// The friction study's Table 1 (SI): μ = 0.25, F_brk = 1.2 F_C, v_str = 0.85 m/s,

@@ -102,6 +102,19 @@ impl ContactResult {
             .map(|(s, r)| model.normal_law.potential_energy(r.contact.penetration, s.radius))
             .sum()
     }
+
+    /// Powers dissipated by the spheres in contact, W: (normal damping, friction); see
+    /// [`NormalLaw::dissipated_power`] and [`FrictionForce::dissipated_power`].
+    pub fn dissipated_powers(&self, model: &ContactModel) -> (f64, f64) {
+        let (mut normal, mut friction) = (0.0, 0.0);
+        for (sphere, r) in model.spheres.iter().zip(self.sphere_results()) {
+            if r.contact.penetration > 0.0 {
+                normal += model.normal_law.dissipated_power(r.contact.penetration, r.contact.penetration_rate, r.normal_force, sphere.radius);
+                friction += r.friction.dissipated_power(&r.contact.slip_velocity);
+            }
+        }
+        (normal, friction)
+    }
 }
 
 fn finite(parameter: String, value: f64) -> Result<(), ParameterError> {

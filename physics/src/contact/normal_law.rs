@@ -241,6 +241,13 @@ impl NormalLaw {
         }
     }
 
+    /// Power dissipated by the damping part at (δ, δ̇) when the law gives `normal_force` there,
+    /// W: (f − f(δ, 0)) δ̇, the force beyond the elastic one times the rate. Its integral over a
+    /// closed cycle is the energy [`NormalLaw::potential_energy`] does not give back.
+    pub fn dissipated_power(&self, penetration: f64, penetration_rate: f64, normal_force: f64, radius: f64) -> f64 {
+        (normal_force - self.normal_force(penetration, 0.0, radius)) * penetration_rate
+    }
+
     /// Elastic energy stored at penetration δ (the integral of the spring part), J:
     /// K δ^(m+1)/(m+1); k δ²/2; (√2/3) E √R δ^2.5 / 2.5. Zero for δ ≤ 0. The smooth law has no
     /// closed-form integral; it gives OpenSim's approximation (2/5) f_H δ (negative for δ < 0,

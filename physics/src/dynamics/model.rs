@@ -336,15 +336,7 @@ pub struct Dissipation {
 /// Dissipated powers (W) at a state: contact damping Σ (f_n − f_elastic) δ̇ over the spheres
 /// in contact, friction −Σ f_t·v_t, MTP damper c θ̇².
 pub(super) fn dissipated_powers(model: &FootModel, result: &ContactResult, mtp_speed: f64) -> [f64; 3] {
-    let mut contact = 0.0;
-    let mut friction = 0.0;
-    for (sphere, r) in model.contact.spheres.iter().zip(result.sphere_results()) {
-        if r.contact.penetration > 0.0 {
-            let elastic = model.contact.normal_law.normal_force(r.contact.penetration, 0.0, sphere.radius);
-            contact += (r.normal_force - elastic) * r.contact.penetration_rate;
-            friction -= r.friction.force.dot(&r.contact.slip_velocity);
-        }
-    }
+    let (contact, friction) = result.dissipated_powers(&model.contact);
     [contact, friction, model.parameters.mtp.dissipated_power(mtp_speed)]
 }
 
