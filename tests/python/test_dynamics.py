@@ -75,8 +75,8 @@ def test_dynamics_mode_simulates_the_bundled_trial(fmu_path, unzipdir, shank):
     rows = np.array(rows)
     fy, mtp, residual = rows[:, 0], rows[:, 1], rows[:, 2]
     assert np.all(np.isfinite(rows))
-    # Body weight is carried through stance (peak 942 N measured).
-    assert 600 < fy.max() < 1500, fy.max()
+    # Body weight is carried through stance (peak 942 N measured; this model: 875.3 N).
+    assert 860 < fy.max() < 890, fy.max()
     assert residual.max() < 1e-9
     # The toes move: the MTP angle spans the measured range's order (-5..20 deg).
     assert np.ptp(mtp) > np.radians(5), np.degrees(np.ptp(mtp))
@@ -141,9 +141,12 @@ def test_the_formulations_agree_and_output_derivatives_follow_the_motion(fmu_pat
         runs.append(rows)
     minimal, natural = runs
     assert np.ptp(natural[:, 2]) > 0.05 and natural[:, 1].max() > 50  # the toes move and carry load
+    # Largest difference, relative to the output's peak: about 2x the measured (measured: grf
+    # 5.8e-7, toes 1.8e-6, MTP angle 4.0e-6, MTP speed 7.0e-5, knee force 1.0e-5, moment 1.7e-5).
+    limits = {'grf.force.y': 1.2e-6, 'toes.force.y': 4e-6, 'mtp.angle': 8e-6, 'mtp.speed': 1e-4, 'knee.force.y': 2e-5, 'knee.moment.z': 3.5e-5}
     for i, name in enumerate(names):
         scale = np.abs(natural[:, i]).max()
-        assert np.abs(minimal[:, i] - natural[:, i]).max() < 1e-4 * scale, name
+        assert np.abs(minimal[:, i] - natural[:, i]).max() < limits[name] * scale, (name, np.abs(minimal[:, i] - natural[:, i]).max() / scale)
 
 
 def test_the_foot_type_parameter_files_in_the_resources(fmu_path, unzipdir, shank):
@@ -174,4 +177,4 @@ def test_the_foot_type_parameter_files_in_the_resources(fmu_path, unzipdir, shan
         fmu.freeInstance()
         peaks[foot] = max(fy)
     assert peaks['flat'] < peaks['normal'] < peaks['cavus'], peaks
-    assert 600 < peaks['normal'] < 1500, peaks
+    assert 860 < peaks['normal'] < 890, peaks  # measured 875.2 N (flat 804.4, cavus 984.1)

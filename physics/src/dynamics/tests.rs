@@ -458,23 +458,25 @@ fn the_minimal_and_natural_formulations_agree() {
     let toes = difference(&minimal.toes_fy, &natural.toes_fy);
     let angle = difference(&minimal.mtp_angle, &natural.mtp_angle);
     println!("toes vertical force: peak {toes_peak:.1} N, largest difference {toes:e} N; MTP angle: up to {swing:.3} rad, largest difference {angle:e} rad");
-    assert!(toes < 1e-5 * toes_peak, "toes vertical force differs by up to {toes} N of {toes_peak} N");
-    assert!(angle < 2e-6, "MTP angle differs by up to {angle:e} rad");
+    // Gates about 2x the measured: toes 1.5e-6 of the peak, MTP angle 3.7e-7 rad, knee force
+    // 2.9e-7 and moment 4.1e-7 of their peaks, kinetic energy 1.0e-8 of its peak.
+    assert!(toes < 3e-6 * toes_peak, "toes vertical force differs by up to {toes} N of {toes_peak} N");
+    assert!(angle < 8e-7, "MTP angle differs by up to {angle:e} rad");
     // The outputs of each formulation's own derivation: the knee load (Newton–Euler of the
     // chain vs the natural coordinates' driver reaction) and the kinetic energy (rigid-body
     // sum vs ½ q̇ᵀ M q̇).
     let norms = |s: &Stance, k: usize| s.knee.iter().map(|x| if k == 0 { x.0 } else { x.1 }).collect::<Vec<_>>();
-    for (k, what) in [(0, "knee force"), (1, "knee moment")] {
+    for (k, what, limit) in [(0, "knee force", 6e-7), (1, "knee moment", 8e-7)] {
         let (a, b) = (norms(&minimal, k), norms(&natural, k));
         let peak = b.iter().fold(0.0_f64, |m, v| m.max(v.norm()));
         let diff = a.iter().zip(&b).fold(0.0_f64, |m, (x, y)| m.max((x - y).norm()));
         println!("{what}: peak {peak:.2}, largest difference {diff:e}");
-        assert!(diff < 2e-6 * peak, "{what} differs by up to {diff} of {peak}");
+        assert!(diff < limit * peak, "{what} differs by up to {diff} of {peak}");
     }
     let peak = largest(&natural.kinetic);
     let diff = difference(&minimal.kinetic, &natural.kinetic);
     println!("kinetic energy: peak {peak:.4} J, largest difference {diff:e} J");
-    assert!(diff < 1e-7 * peak, "kinetic energy differs by up to {diff} J of {peak} J");
+    assert!(diff < 2e-8 * peak, "kinetic energy differs by up to {diff} J of {peak} J");
 }
 
 #[test]
