@@ -7,9 +7,17 @@ body weight through the ankle), which the test integrates itself. With the host'
 mobility set as `coupling.mobility[i,j]`, a drop from 2 cm, standing and a heel-to-toe roll stay
 bounded and free of chatter at communication steps of 1, 2, 5 and 10 ms; without it the same
 loop chatters at 1 ms and blows up at 2 ms and longer (the reason the coupling exists).
+
+The same host also runs through libcosim (libcosimpy, the Open Simulation Platform's master):
+libcosim has no Python-side slave, so the host stays in the test's loop and the FMU is a
+libcosim slave whose inputs (and mobility) an override manipulator sets before each
+`execution.step()` and whose step-mean wrenches a last-value observer reads after it.
 """
 
 from __future__ import annotations
+
+import platform
+import sys
 
 import numpy as np
 import pytest
@@ -37,44 +45,87 @@ def host(md) -> RigidFoot:
     return RigidFoot(ankle_in_hindfoot=np.array([start["chain.ankle_in_hindfoot.x"], start["chain.ankle_in_hindfoot.y"]]))
 
 
-def simulate(fmu, foot: RigidFoot, q, step: float, duration: float, coupled: bool) -> dict:
+MASTERS = ["fmpy", "libcosim"]
+
+
+class FmpyMaster:
+    """FMPy's FMU2Slave, called as a fixed-step loop calls it."""
+
+    def __init__(self, fmu, step: float):
+        md, unzipped = fmu
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="foot")
+        self.slave.instantiate()
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+        self.slave.exitInitializationMode()
+        self.step = step
+
+    def exchange(self, t: float, inputs: dict[str, float]) -> np.ndarray:
+        self.slave.setReal([self.vr[n] for n in inputs], list(inputs.values()))
+        self.slave.doStep(t, self.step)
+        return np.array(self.slave.getReal([self.vr[n] for n in WRENCH_OUTPUTS]))
+
+    def close(self):
+        self.slave.terminate()
+        self.slave.freeInstance()
+
+
+class LibcosimMaster:
+    """libcosim's fixed-step execution with the FMU as its one slave: an override manipulator
+    sets the inputs before each step, a last-value observer reads the outputs after it."""
+
+    def __init__(self, fmu, step: float):
+        if sys.version_info[:2] != (3, 11) or platform.machine() != "x86_64":
+            pytest.skip("libcosimpy 0.0.6 has a wheel for CPython 3.11 on x86-64 only")
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimManipulator import CosimManipulator
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy.CosimSlave import CosimLocalSlave
+
+        log_output_level(CosimLogLevel.ERROR)
+        self.execution = CosimExecution.from_step_size(int(round(step * 1e9)))
+        self.index = self.execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu_file()), instance_name="foot"))
+        self.vr = {v.name.decode(): v.reference for v in self.execution.slave_variables(self.index)}
+        self.manipulator = CosimManipulator.create_override()
+        assert self.execution.add_manipulator(self.manipulator)
+        self.observer = CosimObserver.create_last_value()
+        assert self.execution.add_observer(self.observer)
+        self.outputs = [self.vr[n] for n in WRENCH_OUTPUTS]
+
+    def exchange(self, t: float, inputs: dict[str, float]) -> np.ndarray:
+        assert self.manipulator.slave_real_values(self.index, [self.vr[n] for n in inputs], list(inputs.values()))
+        assert self.execution.step(), f"libcosim step at t = {t} failed: {self.execution.status()}"
+        return np.array(self.observer.last_real_values(self.index, self.outputs))
+
+    def close(self):
+        pass
+
+
+def simulate(fmu, foot: RigidFoot, q, step: float, duration: float, coupled: bool, master: str = "fmpy") -> dict:
     """The plain master: set the segments' kinematics (and, coupled, the host's mobility at
     the current configuration), fmi2DoStep(t, h), read the step-mean segment wrenches, hold them
     over [t, t + h] in the host. Returns the vertical force per step, or where it blew up."""
-    md, unzipped = fmu
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="foot")
-    slave.instantiate()
+    slave = (FmpyMaster if master == "fmpy" else LibcosimMaster)(fmu, step)
     try:
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
         u = np.zeros(4)
-        names = list(foot.fmu_inputs(q, u))
-        inputs = [vr[n] for n in names]
-        mobility_names = list(mobility_values(np.zeros((12, 12))))
-        mobility = [vr[n] for n in mobility_names]
-        outputs = [vr[n] for n in WRENCH_OUTPUTS]
         force = []
         for k in range(int(round(duration / step))):
             t = k * step
-            values = foot.fmu_inputs(q, u)
-            slave.setReal(inputs, [values[n] for n in names])
+            inputs = foot.fmu_inputs(q, u)
             if coupled:
-                w = mobility_values(foot.mobility(q))
-                slave.setReal(mobility, [w[n] for n in mobility_names])
-            slave.doStep(t, step)
-            wrench = np.array(slave.getReal(outputs))
+                inputs.update(mobility_values(foot.mobility(q)))
+            wrench = slave.exchange(t, inputs)
             force.append(wrench[1] + wrench[7])
             if not np.all(np.isfinite(wrench)) or np.abs(wrench).max() > 20 * foot.weight:
                 return {"blew_up": t, "force": np.array(force)}
             q, u = foot.integrate(t, q, u, wrench, step)
             if not (np.all(np.isfinite(q)) and abs(q[1]) < 1.0):
                 return {"blew_up": t, "force": np.array(force)}
-        slave.terminate()
         return {"blew_up": None, "force": np.array(force), "q": q}
     finally:
-        slave.freeInstance()
+        slave.close()
 
 
 def at_rest(run: dict, foot: RigidFoot, step: float):
@@ -88,16 +139,18 @@ def at_rest(run: dict, foot: RigidFoot, step: float):
     assert equilibrium < 0.005, f"mean vertical force {tail.mean():.2f} N against {foot.weight:.2f} N"
 
 
+@pytest.mark.parametrize("master", MASTERS)
 @pytest.mark.parametrize("step", STEPS)
-def test_a_drop_from_2_cm_comes_to_rest(fmu, step):
+def test_a_drop_from_2_cm_comes_to_rest(fmu, step, master):
     foot = host(fmu[0])
-    at_rest(simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT + 0.02, 0.0, 0.0]), step, 0.8, coupled=True), foot, step)
+    at_rest(simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT + 0.02, 0.0, 0.0]), step, 0.8, coupled=True, master=master), foot, step)
 
 
+@pytest.mark.parametrize("master", MASTERS)
 @pytest.mark.parametrize("step", STEPS)
-def test_standing_stays_at_rest(fmu, step):
+def test_standing_stays_at_rest(fmu, step, master):
     foot = host(fmu[0])
-    at_rest(simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0]), step, 0.6, coupled=True), foot, step)
+    at_rest(simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0]), step, 0.6, coupled=True, master=master), foot, step)
 
 
 def test_without_the_mobility_a_plain_master_chatters_and_blows_up(fmu):
@@ -113,10 +166,10 @@ def test_without_the_mobility_a_plain_master_chatters_and_blows_up(fmu):
     assert simulate(fmu, foot, standing, 0.005, 0.6, coupled=False)["blew_up"] is not None
 
 
-def roll(fmu, step: float) -> tuple[dict, RigidFoot]:
+def roll(fmu, step: float, master: str = "fmpy") -> tuple[dict, RigidFoot]:
     foot = host(fmu[0])
     foot.ankle_target = lambda t: -0.3 * min(max(t - 0.2, 0.0) / 0.5, 1.0)  # 17 deg plantarflexion
-    return simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0]), step, 1.2, coupled=True), foot
+    return simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0]), step, 1.2, coupled=True, master=master), foot
 
 
 @pytest.fixture(scope="module")
@@ -126,13 +179,14 @@ def roll_reference(fmu):
     return run
 
 
+@pytest.mark.parametrize("master", MASTERS)
 @pytest.mark.parametrize("step", STEPS)
-def test_a_heel_to_toe_roll_is_smooth_and_agrees_across_steps(fmu, roll_reference, step):
+def test_a_heel_to_toe_roll_is_smooth_and_agrees_across_steps(fmu, roll_reference, step, master):
     """From standing (settled by 0.2 s), the muscles turn the hindfoot 17 degrees into
     plantarflexion over 0.5 s: the heel lifts and the load moves to the forefoot. Bounded, no
     chatter (the step-to-step change of the vertical force changes by less than 1 % of the load
     from one step to the next), within 5 % of the load (RMS) of the 1 ms run."""
-    run, foot = roll(fmu, step)
+    run, foot = roll(fmu, step, master)
     assert run["blew_up"] is None, f"blew up at t = {run['blew_up']:.3f} s"
     force = run["force"]
     rolling = slice(int(round(0.2 / step)), None)  # from the end of the start's settling
