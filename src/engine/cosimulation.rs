@@ -27,7 +27,7 @@ use std::sync::{Arc, OnceLock};
 use model_description::{Causality, DynamicsKey, Key, Segment, VariableType, Variability};
 
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
-use crate::dynamics::{DriveSample, FootOutputs};
+use crate::dynamics::{DriveSample, DynamicsSnapshot, FootOutputs};
 
 use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility, MobilityCache, RelativeVelocity};
 use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, non_finite_output as non_finite_dynamics_output, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
@@ -66,8 +66,8 @@ pub(super) struct RestoredParts<'a> {
     pub coupling_history: Option<CouplingHistory>,
     pub time: f64,
     pub stop_time: Option<f64>,
-    /// The dynamics mode's state values, and whether the outputs were integrated over the last step.
-    pub dynamics: Option<(&'a [f64], bool)>,
+    /// The dynamics mode's snapshot, and whether the outputs were integrated over the last step.
+    pub dynamics: Option<(&'a DynamicsSnapshot, bool)>,
 }
 
 #[derive(Debug, Clone)]
@@ -214,7 +214,7 @@ impl Engine {
             SetPhase::Configuring => None,
         };
         let (dynamics, outputs_integrated) = match (&model, dynamics) {
-            (Some(m), Some((values, integrated))) => (Some(DynamicsMode::restored(&store, foot_model(&store, m.clone())?, values)?), integrated),
+            (Some(m), Some((snapshot, integrated))) => (Some(DynamicsMode::restored(&store, foot_model(&store, m.clone())?, snapshot)?), integrated),
             (Some(_), None) if is_dynamics(&store) => return Err(EngineError::new("mode = dynamics but the state holds no dynamics state")),
             _ => (None, false),
         };

@@ -15,8 +15,7 @@ use model_description::{Axis, ChainBody, DynamicsKey, FormulationChoice, Inertia
 use nalgebra::Matrix3;
 
 use crate::contact::{ContactModel, SegmentKinematics, Vec3};
-use crate::dynamics::foot::DynamicsSnapshot;
-use crate::dynamics::{unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia, Statistics};
+use crate::dynamics::{DynamicsSnapshot, unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia, Statistics};
 
 use super::outputs::Wrenches;
 use super::{EngineError, VariableStore};
@@ -136,17 +135,15 @@ impl DynamicsMode {
     }
 
     /// Restores a saved state onto a chain built from the parameters.
-    pub fn restored(store: &VariableStore, model: FootModel, values: &[f64]) -> Result<Self, EngineError> {
-        let (n, m) = (model.system.coordinate_count(), model.system.constraints.len());
-        let snapshot = DynamicsSnapshot::from_values(values, n, m).map_err(engine_error)?;
+    pub fn restored(store: &VariableStore, model: FootModel, snapshot: &DynamicsSnapshot) -> Result<Self, EngineError> {
         let sample = DriveSample::new(Vec3::zeros(), Vec3::zeros(), crate::contact::Quaternion::identity(), Vec3::zeros(), 0.0, 0.0);
         let mut mode = DynamicsMode::start(store, model, snapshot.coordinates.time(), &sample)?;
-        mode.foot.restore(&snapshot).map_err(engine_error)?;
+        mode.foot.restore(snapshot).map_err(engine_error)?;
         Ok(mode)
     }
 
-    pub fn snapshot_values(&self) -> Vec<f64> {
-        self.foot.snapshot().to_values()
+    pub fn snapshot(&self) -> DynamicsSnapshot {
+        self.foot.snapshot()
     }
 
     /// What a step changes, for undoing a step that failed.

@@ -6,12 +6,12 @@
 //! mode's own state. The contact model is
 //! rebuilt from the parameters, so a restored instance continues bit-identically.
 //!
-//! # Byte format, version 3 (all integers little-endian)
+//! # Byte format, version 5 (all integers little-endian)
 //!
 //! | offset | size | field |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `FCSTATE` + NUL |
-//! | 8 | 2 | format version (3) |
+//! | 8 | 2 | format version (5) |
 //! | 10 | 1 | lifecycle tag of the caller (the `fmi2` layer stores its state-machine state) |
 //! | 11 | 1 | reserved, 0 |
 //! | 12 | 4 | body length L |
@@ -20,21 +20,32 @@
 //! | 54 + L | 4 | CRC-32 (IEEE) of bytes 0 .. 54 + L |
 //!
 //! Decoding checks, in this order, and names what failed: length, magic, version, length
-//! field, checksum, GUID, body, then every value as if it were set (finite, bounds,
-//! enumeration items) and, for an initialised state, the model built from the parameters.
+//! field, checksum, GUID, body, every value of the dynamics chain finite, then every value as
+//! if it were set (finite, bounds, enumeration items) and, for an initialised state, the model
+//! built from the parameters and (dynamics mode) that the chain fits it: the model's
+//! formulation, as many coordinates and multipliers as it has, a unit shank orientation, a
+//! step > 0.
 //!
-//! # Extending it (for the forward-dynamics mode and later ones)
+//! # The body
 //!
-//! The framing never changes. The body is a common part and a **mode-tagged** part: [`Mode`] is
-//! an enum, encoded by postcard as its variant index followed by the variant's fields. A new
-//! mode adds a variant at the end (e.g. `Dynamics { contact: ContactModeState, toes_angle: f64,
-//! toes_rate: f64, .. }`), which leaves the bytes of the existing variants valid, so the format
-//! version stays 1. The version changes only when the encoding of an existing part changes;
-//! then the decoder refuses other versions with a message naming both.
+//! The body is a common part and a **mode-tagged** part: [`Mode`] is an enum, encoded by
+//! postcard as its variant index followed by the variant's fields. The dynamics variant holds the
+//! physics crate's `DynamicsSnapshot` as serde encodes it: the coordinates (themselves tagged by
+//! formulation: natural q, q̇, q̈ and multipliers as length-prefixed vectors, or the minimal
+//! formulation's MTP angle, speed, acceleration, Newton stiffness and drive sample), the two
+//! friction-anchor sets, the step size, the dissipated totals and the last powers.
+//!
+//! # Extending it
+//!
+//! The framing never changes. A new mode adds a variant at the end, which leaves the bytes of the
+//! existing variants valid, so the format version stays. The version changes when the encoding
+//! of an existing part changes (a field added to a saved type, in the physics crate too); then
+//! the decoder refuses other versions with a message naming both.
 
 use serde::{Deserialize, Serialize};
 
 use crate::contact::{Anchor, ContactState, MAX_SPHERES};
+use crate::dynamics::DynamicsSnapshot;
 
 use super::coupling::CouplingHistory;
 use super::cosimulation::{RestoredParts, INPUT_COUNT};
@@ -44,9 +55,10 @@ use super::{Engine, EngineError, SetPhase, VariableStore};
 
 pub const MAGIC: [u8; 8] = *b"FCSTATE\0";
 /// 2: the dynamics variant carries `outputs_integrated` (and its chain the minimal
-/// formulation's state); 3: the common part carries the mobility coupling's history. Other
-/// versions are refused by name.
-pub const FORMAT_VERSION: u16 = 4;
+/// formulation's state); 3: the common part carries the mobility coupling's history; 4: that
+/// history carries the host's other accelerations it measured; 5: the dynamics chain is the
+/// snapshot's serde encoding instead of flat values. Other versions are refused by name.
+pub const FORMAT_VERSION: u16 = 5;
 const GUID_LEN: usize = 38;
 const HEADER_LEN: usize = 16 + GUID_LEN;
 const CRC_LEN: usize = 4;
@@ -78,12 +90,11 @@ enum Mode {
     /// Segment poses in: the friction anchors and the contact set of the last evaluation.
     Contact(ContactModeState),
     // --- forward dynamics
-    /// Knee, shank and ankle in: the contact state and the integrated chain (time, step size,
-    /// dissipated energies, coordinates, velocities, accelerations and multipliers; see
-    /// `DynamicsSnapshot::to_values`).
+    /// Knee, shank and ankle in: the contact state and the integrated chain (see the module
+    /// documentation; boxed, as it is many times the contact variant's size).
     /// `outputs_integrated`: the outputs were the last step's end (not yet re-attached to
     /// inputs set since); the restored instance gives the same.
-    Dynamics { contact: ContactModeState, chain: Vec<f64>, outputs_integrated: bool },
+    Dynamics { contact: ContactModeState, chain: Box<DynamicsSnapshot>, outputs_integrated: bool },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -118,7 +129,7 @@ pub fn encode(engine: &Engine, lifecycle: u8) -> Vec<u8> {
             let contact = ContactModeState { anchors: engine.contact_state.anchors.to_vec(), in_contact: engine.contact_state.in_contact };
             match &engine.dynamics {
                 None => Mode::Contact(contact),
-                Some(d) => Mode::Dynamics { contact, chain: d.snapshot_values(), outputs_integrated: engine.result_is_current && engine.outputs_integrated },
+                Some(d) => Mode::Dynamics { contact, chain: Box::new(d.snapshot()), outputs_integrated: engine.result_is_current && engine.outputs_integrated },
             }
         },
     };
@@ -179,7 +190,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
         Mode::Contact(contact) => (contact, None),
         Mode::Dynamics { contact, chain, outputs_integrated } => (contact, Some((chain, outputs_integrated))),
     };
-    if chain.as_ref().is_some_and(|c| c.0.iter().any(|x| !x.is_finite())) {
+    if chain.as_ref().is_some_and(|(snapshot, _)| !snapshot.is_finite()) {
         return Err(error("a value of the dynamics state is not finite"));
     }
     let store = VariableStore::from_stored_values(&common.values).map_err(|e| error(e.message))?;
@@ -228,7 +239,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
         coupling_history: common.coupling,
         time: common.time,
         stop_time: common.stop_time,
-        dynamics: chain.as_ref().map(|(values, integrated)| (values.as_slice(), *integrated)),
+        dynamics: chain.as_ref().map(|(snapshot, integrated)| (&**snapshot, *integrated)),
     })
     .map_err(|e| error(format!("its parameters do not make a valid model: {}", e.message)))
 }
@@ -236,6 +247,8 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dynamics::{Coordinates, State};
+    use model_description::{Choice, FormulationChoice, ModeChoice};
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -329,21 +342,29 @@ mod tests {
         assert!(message(&other).contains("GUID"));
     }
 
+    fn body_of(engine: &Engine) -> Body {
+        let bytes = encode(engine, 0);
+        postcard::from_bytes(&bytes[HEADER_LEN..bytes.len() - CRC_LEN]).unwrap()
+    }
+
+    /// The error decoding `engine`'s state with its body changed by `mutate` in a valid frame.
+    fn reframed_error(engine: &Engine, mutate: &dyn Fn(&mut Body)) -> String {
+        let bytes = encode(engine, 0);
+        let mut body = body_of(engine);
+        mutate(&mut body);
+        let body = postcard::to_allocvec(&body).unwrap();
+        let mut out = bytes[..HEADER_LEN].to_vec();
+        out[12..16].copy_from_slice(&(body.len() as u32).to_le_bytes());
+        out.extend_from_slice(&body);
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        decode(&out).unwrap_err().message
+    }
+
     #[test]
     fn a_valid_frame_around_bad_values_is_refused() {
         let engine = stepped();
-        let reframe = |mutate: &dyn Fn(&mut Body)| {
-            let bytes = encode(&engine, 0);
-            let mut body: Body = postcard::from_bytes(&bytes[HEADER_LEN..bytes.len() - CRC_LEN]).unwrap();
-            mutate(&mut body);
-            let body = postcard::to_allocvec(&body).unwrap();
-            let mut out = bytes[..HEADER_LEN].to_vec();
-            out[12..16].copy_from_slice(&(body.len() as u32).to_le_bytes());
-            out.extend_from_slice(&body);
-            let crc = crc32fast::hash(&out);
-            out.extend_from_slice(&crc.to_le_bytes());
-            decode(&out).unwrap_err().message
-        };
+        let reframe = |mutate: &dyn Fn(&mut Body)| reframed_error(&engine, mutate);
         assert!(reframe(&|b| b.common.values.reals[0] = f64::NAN).contains("hindfoot.position.x"));
         assert!(reframe(&|b| {
             b.common.values.reals.pop();
@@ -355,5 +376,61 @@ mod tests {
             c.anchors[0].point[0] = f64::INFINITY;
         })
         .contains("anchor"));
+    }
+
+    /// An engine in dynamics mode in the given formulation, one step in.
+    fn dynamics(formulation: FormulationChoice) -> Engine {
+        let mut e = Engine::new();
+        e.set_integers(&[vr("mode"), vr("dynamics.formulation")], &[ModeChoice::Dynamics.code(), formulation.code()]).unwrap();
+        e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
+        e.setup_experiment(0.0, Some(1.0)).unwrap();
+        e.exit_initialization().unwrap();
+        e.do_step(0.0, 0.002).unwrap();
+        e
+    }
+
+    fn chain(body: &mut Body) -> &mut DynamicsSnapshot {
+        match &mut body.mode {
+            Mode::Dynamics { chain, .. } => chain,
+            Mode::Contact(_) => panic!("dynamics mode"),
+        }
+    }
+
+    #[test]
+    fn a_chain_of_the_other_formulation_is_refused() {
+        let (minimal, natural) = (dynamics(FormulationChoice::Minimal), dynamics(FormulationChoice::Natural));
+        for (engine, other) in [(&minimal, &natural), (&natural, &minimal)] {
+            let foreign = chain(&mut body_of(other)).clone();
+            let message = reframed_error(engine, &|b| *chain(b) = foreign.clone());
+            assert!(message.contains("other formulation"), "{message}");
+        }
+    }
+
+    #[test]
+    fn a_chain_of_wrong_lengths_or_with_a_non_finite_value_is_refused() {
+        let engine = dynamics(FormulationChoice::Natural);
+        let natural = |b: &mut Body| match &mut chain(b).coordinates {
+            Coordinates::Natural(s) => s.clone(),
+            Coordinates::Minimal(_) => panic!("natural formulation"),
+        };
+        let set = |b: &mut Body, s: State| chain(b).coordinates = Coordinates::Natural(s);
+        let message = reframed_error(&engine, &|b| {
+            let mut s = natural(b);
+            s.q = s.q.rows(0, 3).into_owned();
+            set(b, s);
+        });
+        assert!(message.contains("does not fit this model"), "{message}");
+        let message = reframed_error(&engine, &|b| {
+            let mut s = natural(b);
+            s.multipliers = s.multipliers.push(0.0);
+            set(b, s);
+        });
+        assert!(message.contains("does not fit this model"), "{message}");
+        let message = reframed_error(&engine, &|b| {
+            let mut s = natural(b);
+            s.qdd[0] = f64::NAN;
+            set(b, s);
+        });
+        assert!(message.contains("not finite"), "{message}");
     }
 }

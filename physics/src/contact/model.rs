@@ -10,6 +10,7 @@ use super::geometry::{sphere_plane_axis, ContactKinematics, Floor, SegmentKinema
 use super::resultant::{ground_reaction, GroundReaction, Wrench};
 use super::{Anchor, FrictionForce, FrictionLaw, NormalLaw, ParameterError, Segment};
 use nalgebra::Matrix3;
+use serde::{Deserialize, Serialize};
 
 /// Largest sphere set a model carries (a contact result has a slot for each).
 pub const MAX_SPHERES: usize = 16;
@@ -68,7 +69,7 @@ pub struct ContactResult {
 /// What the contact carries from one evaluation to the next (the model's state): per sphere, the
 /// anchor of the elastic-anchor friction law, and which spheres touched the floor at the last
 /// evaluation (for onset / lift-off events). The regularised laws need only the latter.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ContactState {
     pub anchors: [Anchor; MAX_SPHERES],
     /// Bit i: sphere i was in contact at the last stateful evaluation.

@@ -1,6 +1,7 @@
 //! The prescribed motion: knee point, shank orientation and ankle angle with their first and
 //! second time derivatives, at any time inside a step.
 use crate::contact::{Quaternion, Vec3};
+use serde::{Deserialize, Serialize};
 
 /// The unit quaternion (w, x, y, z), normalised; None for a zero or non-finite one.
 pub fn unit_quaternion(w: f64, x: f64, y: f64, z: f64) -> Option<Quaternion> {
@@ -10,7 +11,7 @@ pub fn unit_quaternion(w: f64, x: f64, y: f64, z: f64) -> Option<Quaternion> {
 }
 
 /// The driving inputs at one instant (ground axes; the orientation body-to-ground).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DriveSample {
     pub knee_position: Vec3,
     pub knee_velocity: Vec3,

@@ -29,146 +29,13 @@ use super::drive::{Drive, DriveSample};
 use super::integrator::{Integrator, State};
 use super::minimal_coordinate::{DrivenHindfoot, MtpState};
 use super::minimal_stepping;
+use super::snapshot::DynamicsSnapshot;
 use super::system::Forcing;
 use super::DynamicsError;
-use crate::contact::{Anchor, ContactResult, ContactState, Quaternion, Vec3, MAX_SPHERES};
+use crate::contact::{ContactResult, ContactState};
 
 use super::chain::*;
 use super::model::*;
-
-/// A state the FMU can save and restore: the integrated state, the step size and the energy
-/// totals (with the powers of the last accepted step, for the trapezoidal sums).
-#[derive(Debug, Clone, PartialEq)]
-pub struct DynamicsSnapshot {
-    pub coordinates: Coordinates,
-    /// The stateful friction law's anchors (minimal formulation), and those the current contact
-    /// was evaluated from (the law moves a sliding anchor at each evaluation).
-    pub anchors: ContactState,
-    pub contact_anchors: ContactState,
-    pub step: f64,
-    pub dissipation: Dissipation,
-    pub powers: [f64; 3],
-}
-
-/// First value of a snapshot's flat values: the formulation.
-const NATURAL_TAG: f64 = 1.0;
-const MINIMAL_TAG: f64 = 2.0;
-/// Tag, step, dissipation, powers, time.
-const HEADER: usize = 9;
-const SAMPLE_VALUES: usize = 22;
-/// The contact-set bits, then per sphere slot the anchor point, attached, sliding.
-const ANCHOR_VALUES: usize = 1 + 5 * MAX_SPHERES;
-
-fn sample_values(s: &DriveSample) -> impl Iterator<Item = f64> {
-    let o = s.shank_orientation.quaternion();
-    [s.knee_position, s.knee_velocity, s.knee_acceleration]
-        .into_iter()
-        .flat_map(|v| [v.x, v.y, v.z])
-        .chain([o.w, o.i, o.j, o.k])
-        .chain([s.shank_angular_velocity, s.shank_angular_acceleration].into_iter().flat_map(|v| [v.x, v.y, v.z]))
-        .chain([s.ankle_angle, s.ankle_speed, s.ankle_acceleration])
-}
-
-fn sample_from_values(v: &[f64]) -> DriveSample {
-    let vector = |k: usize| Vec3::new(v[k], v[k + 1], v[k + 2]);
-    DriveSample {
-        knee_position: vector(0),
-        knee_velocity: vector(3),
-        knee_acceleration: vector(6),
-        // As saved (already unit): renormalising could change the last bit.
-        shank_orientation: Quaternion::new_unchecked(nalgebra::Quaternion::new(v[9], v[10], v[11], v[12])),
-        shank_angular_velocity: vector(13),
-        shank_angular_acceleration: vector(16),
-        ankle_angle: v[19],
-        ankle_speed: v[20],
-        ankle_acceleration: v[21],
-    }
-}
-
-/// Inverse of the anchor block of [`DynamicsSnapshot::to_values`].
-fn anchors_from_values(a: &[f64]) -> Result<ContactState, DynamicsError> {
-    let flag = |x: f64| match x {
-        0.0 => Ok(false),
-        1.0 => Ok(true),
-        other => Err(DynamicsError::new(format!("dynamics state: anchor flag {other} is not 0 or 1"))),
-    };
-    if !(a[0] >= 0.0 && a[0] <= f64::from(u32::MAX) && a[0].fract() == 0.0) {
-        return Err(DynamicsError::new(format!("dynamics state: contact set {} is not a 32-bit mask", a[0])));
-    }
-    let mut state = ContactState { in_contact: a[0] as u32, ..ContactState::default() };
-    for (k, anchor) in state.anchors.iter_mut().enumerate() {
-        let x = &a[1 + 5 * k..6 + 5 * k];
-        *anchor = Anchor { point: [x[0], x[1], x[2]], attached: flag(x[3])?, sliding: flag(x[4])? };
-    }
-    Ok(state)
-}
-
-impl DynamicsSnapshot {
-    /// Flat values for serialisation: formulation tag, step, dissipation, powers, time, then
-    /// q, q̇, q̈, λ (natural) or θ, θ̇, θ̈, the Newton tangent's stiffness and the drive sample
-    /// (minimal).
-    pub fn to_values(&self) -> Vec<f64> {
-        let tag = match self.coordinates {
-            Coordinates::Natural(_) => NATURAL_TAG,
-            Coordinates::Minimal(_) => MINIMAL_TAG,
-        };
-        let mut v = vec![tag, self.step, self.dissipation.contact, self.dissipation.friction, self.dissipation.mtp];
-        v.extend_from_slice(&self.powers);
-        v.push(self.coordinates.time());
-        match &self.coordinates {
-            Coordinates::Natural(s) => {
-                for x in [&s.q, &s.qd, &s.qdd, &s.multipliers] {
-                    v.extend(x.iter());
-                }
-            }
-            Coordinates::Minimal(s) => {
-                v.extend([s.angle, s.speed, s.acceleration, s.stiffness]);
-                v.extend(sample_values(&s.sample));
-                for anchors in [&self.anchors, &self.contact_anchors] {
-                    v.push(f64::from(anchors.in_contact));
-                    for a in &anchors.anchors {
-                        v.extend(a.point);
-                        v.extend([f64::from(u8::from(a.attached)), f64::from(u8::from(a.sliding))]);
-                    }
-                }
-            }
-        }
-        v
-    }
-
-    /// Inverse of [`DynamicsSnapshot::to_values`] for a model with `n` natural coordinates and
-    /// `m` constraints.
-    pub fn from_values(values: &[f64], n: usize, m: usize) -> Result<Self, DynamicsError> {
-        let tag = values.first().copied().unwrap_or(f64::NAN);
-        let expected = HEADER + if tag == NATURAL_TAG { 3 * n + m } else { 4 + SAMPLE_VALUES + 2 * ANCHOR_VALUES };
-        if !(tag == NATURAL_TAG || tag == MINIMAL_TAG) {
-            return Err(DynamicsError::new(format!("dynamics state: unknown formulation tag {tag}")));
-        }
-        if values.len() != expected {
-            return Err(DynamicsError::new(format!("dynamics state has {} values, this model needs {expected}", values.len())));
-        }
-        let time = values[8];
-        let (mut anchors, mut contact_anchors) = (ContactState::default(), ContactState::default());
-        let coordinates = if tag == NATURAL_TAG {
-            let part = |k: usize, len: usize| DVector::from_column_slice(&values[HEADER + k..HEADER + k + len]);
-            Coordinates::Natural(State { time, q: part(0, n), qd: part(n, n), qdd: part(2 * n, n), multipliers: part(3 * n, m) })
-        } else {
-            let v = &values[HEADER..];
-            let a = &v[4 + SAMPLE_VALUES..];
-            anchors = anchors_from_values(&a[..ANCHOR_VALUES])?;
-            contact_anchors = anchors_from_values(&a[ANCHOR_VALUES..])?;
-            Coordinates::Minimal(MtpState { time, angle: v[0], speed: v[1], acceleration: v[2], stiffness: v[3], sample: sample_from_values(&v[4..]) })
-        };
-        Ok(DynamicsSnapshot {
-            coordinates,
-            anchors,
-            contact_anchors,
-            step: values[1],
-            dissipation: Dissipation { contact: values[2], friction: values[3], mtp: values[4] },
-            powers: [values[5], values[6], values[7]],
-        })
-    }
-}
 
 /// The forward-dynamics foot: model, integrator and state.
 #[derive(Debug, Clone)]
@@ -415,30 +282,7 @@ impl FootDynamics {
     }
 
     pub fn restore(&mut self, snapshot: &DynamicsSnapshot) -> Result<(), DynamicsError> {
-        match (&snapshot.coordinates, self.model.parameters.formulation) {
-            (Coordinates::Natural(s), Formulation::Natural) => {
-                let (n, m) = (self.model.system.coordinate_count(), self.model.system.constraints.len());
-                if s.q.len() != n || s.qd.len() != n || s.qdd.len() != n || s.multipliers.len() != m {
-                    return Err(DynamicsError::new("dynamics state does not fit this model (coordinate or constraint count)"));
-                }
-                if !s.q.iter().chain(s.qd.iter()).all(|x| x.is_finite()) {
-                    return Err(DynamicsError::new("dynamics state holds a non-finite coordinate"));
-                }
-            }
-            (Coordinates::Minimal(s), Formulation::Minimal) => {
-                if !([s.angle, s.speed, s.acceleration].iter().all(|x| x.is_finite()) && s.sample.is_finite() && s.stiffness.is_finite()) {
-                    return Err(DynamicsError::new("dynamics state holds a non-finite MTP angle, speed, acceleration or drive value"));
-                }
-                let norm = s.sample.shank_orientation.quaternion().norm();
-                if (norm - 1.0).abs() > 1e-9 {
-                    return Err(DynamicsError::new(format!("dynamics state: the shank orientation has norm {norm}, not 1")));
-                }
-            }
-            (_, formulation) => return Err(DynamicsError::new(format!("dynamics state is of the other formulation than this model's ({formulation:?})"))),
-        }
-        if !(snapshot.step > 0.0) || !snapshot.coordinates.time().is_finite() {
-            return Err(DynamicsError::new("dynamics state holds a non-finite time or a step <= 0"));
-        }
+        snapshot.fits(&self.model)?;
         self.coordinates = snapshot.coordinates.clone();
         self.integrator.step = snapshot.step;
         self.dissipation = snapshot.dissipation;

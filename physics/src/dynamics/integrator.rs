@@ -25,6 +25,7 @@
 //!   `tolerance`; a Newton failure halves the step. With `tolerance` = ∞ the step is fixed at
 //!   `max_step` (used by the convergence checks).
 use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
 
 use super::system::{Forcing, MultibodySystem};
 use super::DynamicsError;
@@ -77,7 +78,7 @@ impl IntegratorSettings {
 }
 
 /// Positions, velocities, accelerations (all coordinates) and multipliers at `time`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct State {
     pub time: f64,
     pub q: DVector<f64>,

@@ -27,9 +27,10 @@ use super::drive::DriveSample;
 use super::chain::{FootParameters, MtpJoint, RigidMotion};
 use crate::contact::{ContactModel, ContactState, Quaternion, Segment, SegmentKinematics, Vec3};
 use nalgebra::{Matrix3, Rotation3, Unit};
+use serde::{Deserialize, Serialize};
 
 /// The free coordinate at `time`, with the drive sample there (which fixes everything else).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MtpState {
     pub time: f64,
     /// rad, rad/s, rad/s².

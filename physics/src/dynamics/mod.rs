@@ -14,7 +14,8 @@
 //! - [`minimal_coordinate`]: the same chain in its one free coordinate, the MTP angle (fast);
 //! - [`model`]: the parameters as a multibody system, contact forces, outputs at a state;
 //! - [`minimal_stepping`]: a step in the minimal coordinate;
-//! - [`foot`]: the forward-dynamics foot: its state, stepping and snapshots.
+//! - [`snapshot`]: what the foot saves and restores (serde), and what a restore checks;
+//! - [`foot`]: the forward-dynamics foot: its state and stepping.
 //!
 //! Plain Rust, no FFI.
 
@@ -29,12 +30,14 @@ pub mod minimal_stepping;
 pub mod model;
 pub mod natural_coordinates;
 pub mod presets;
+pub mod snapshot;
 pub mod system;
 pub mod torsional_spring;
 
 pub use drive::{unit_quaternion, Drive, DriveSample, Extrapolated, Hermite, Trajectory};
 pub use chain::{ChainGeometry, FootParameters, Formulation, MtpJoint, SegmentInertia};
 pub use foot::FootDynamics;
+pub use snapshot::DynamicsSnapshot;
 pub use model::{Coordinates, FootModel, FootOutputs};
 pub use integrator::{Integrator, IntegratorSettings, State, Statistics};
 

@@ -3,6 +3,7 @@
 //! what the model gives at a state (outputs, dissipation).
 
 use nalgebra::{DVector, Rotation3, Unit};
+use serde::{Deserialize, Serialize};
 
 use super::body::Body;
 use super::drive::DriveSample;
@@ -326,7 +327,7 @@ pub fn add_contact_forces(contact: &ContactModel, bodies: [&Body; 2], kinematics
 }
 
 /// Totals of the energy dissipated since the start, J.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Dissipation {
     pub contact: f64,
     pub friction: f64,
@@ -369,7 +370,7 @@ pub struct FootOutputs {
 }
 
 /// The integrated state in the model's formulation.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Coordinates {
     Natural(State),
     Minimal(MtpState),

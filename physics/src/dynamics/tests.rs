@@ -9,7 +9,8 @@ use super::body::Body;
 use super::drive::{DriveSample, Extrapolated, Hermite};
 use super::chain::{ChainGeometry, FootParameters, Formulation, MtpJoint, SegmentInertia};
 use super::foot::FootDynamics;
-use super::model::{add_contact_forces, FootModel};
+use super::model::{add_contact_forces, Coordinates, FootModel};
+use super::snapshot::DynamicsSnapshot;
 use super::integrator::{Integrator, IntegratorSettings, State};
 use super::natural_coordinates::{Element, EntityKind};
 use super::system::{Forcing, SystemBuilder};
@@ -488,16 +489,48 @@ fn snapshot_round_trip_continues_bit_identically() {
     let model = far_floor_model(MtpJoint { stiffness: 5.0, damping: 0.1, neutral_angle: 0.0 }, IntegratorSettings::default(), formulation);
     let mut a = FootDynamics::new(model, 0.0, &drive, 0.4, 0.0).unwrap();
     a.advance(&drive, 0.05).unwrap();
-    let values = a.snapshot().to_values();
+    // Through serde, as the FMU state stores it (float_roundtrip: every bit kept).
+    let saved = serde_json::to_string(&a.snapshot()).unwrap();
     let mut b = a.clone();
     b.advance(&drive, 0.3).unwrap();
-    let (n, m) = (a.model.system.coordinate_count(), a.model.system.constraints.len());
-    a.restore(&super::foot::DynamicsSnapshot::from_values(&values, n, m).unwrap()).unwrap();
+    a.restore(&serde_json::from_str::<DynamicsSnapshot>(&saved).unwrap()).unwrap();
     a.advance(&drive, 0.3).unwrap();
     assert_eq!(a.state(), b.state());
     assert_eq!(a.outputs(), b.outputs());
-    assert!(super::foot::DynamicsSnapshot::from_values(&values[1..], n, m).is_err());
     }
+}
+
+#[test]
+fn a_snapshot_of_one_formulation_is_refused_by_a_model_of_the_other() {
+    let drive = still(Vec3::new(0.0, 0.5, 0.0), 0.1);
+    let mtp = MtpJoint { stiffness: 5.0, damping: 0.1, neutral_angle: 0.0 };
+    let foot = |formulation| FootDynamics::new(far_floor_model(mtp, IntegratorSettings::default(), formulation), 0.0, &drive, 0.4, 0.0).unwrap();
+    let (mut minimal, mut natural) = (foot(Formulation::Minimal), foot(Formulation::Natural));
+    let (from_minimal, from_natural) = (minimal.snapshot(), natural.snapshot());
+    for (foot, snapshot) in [(&mut minimal, &from_natural), (&mut natural, &from_minimal)] {
+        let before = foot.snapshot();
+        let message = foot.restore(snapshot).unwrap_err().message;
+        assert!(message.contains("other formulation"), "{message}");
+        assert_eq!(foot.snapshot(), before, "a refused snapshot leaves the foot as it was");
+    }
+}
+
+#[test]
+fn a_natural_snapshot_of_other_lengths_is_refused() {
+    let drive = still(Vec3::new(0.0, 0.5, 0.0), 0.1);
+    let model = far_floor_model(MtpJoint { stiffness: 5.0, damping: 0.1, neutral_angle: 0.0 }, IntegratorSettings::default(), Formulation::Natural);
+    let mut foot = FootDynamics::new(model, 0.0, &drive, 0.4, 0.0).unwrap();
+    let good = foot.snapshot();
+    // One vector at a time one entry short: q, q̇, q̈, the multipliers.
+    for k in 0..4 {
+        let mut snapshot = good.clone();
+        let Coordinates::Natural(state) = &mut snapshot.coordinates else { panic!("natural") };
+        let v = [&mut state.q, &mut state.qd, &mut state.qdd, &mut state.multipliers].into_iter().nth(k).unwrap();
+        *v = v.rows(0, v.len() - 1).into_owned();
+        let message = foot.restore(&snapshot).unwrap_err().message;
+        assert!(message.contains("does not fit this model"), "{message}");
+    }
+    foot.restore(&good).unwrap();
 }
 
 #[test]
