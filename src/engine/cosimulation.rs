@@ -107,6 +107,10 @@ pub struct Engine {
     pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
     /// Counts the evaluations of `result` for new inputs or parameters (what the cache is keyed on).
     pub(super) evaluations: u64,
+    /// Reused buffers of the directional derivatives (the knowns' input indices, the results
+    /// before they are written): a master calls once per Jacobian column, and an allocation
+    /// per call costs as much as answering it.
+    pub(super) directional_scratch: (Vec<usize>, Vec<f64>),
 }
 
 impl Default for Engine {
@@ -197,6 +201,7 @@ impl Engine {
             outputs_integrated: false,
             jacobian_cache: None,
             evaluations: 0,
+            directional_scratch: (Vec::new(), Vec::new()),
         }
     }
 

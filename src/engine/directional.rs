@@ -18,9 +18,11 @@
 //! **Dynamics mode**: the outputs depend on the driving inputs through the re-attached chain;
 //! there the derivative is the central difference of the outputs along the seed (±1e-6 in its
 //! largest component), not analytic.
+use std::sync::OnceLock;
+
 use nalgebra::{Matrix3, SMatrix};
 
-use model_description::{Causality, Key, Segment, VariableType};
+use model_description::{variables, Causality, Key, Segment, VariableType};
 
 use crate::contact::jacobian::{FootJacobian, Row12};
 use crate::contact::{ContactState, FootKinematics};
@@ -44,7 +46,8 @@ pub const DYNAMICS_DIFFERENCE_STEP: f64 = 1e-6;
 #[derive(Debug, Clone)]
 pub struct JacobianCache {
     evaluation: u64,
-    inputs: [f64; CONTACT_INPUTS],
+    /// The bits of the 26 inputs (bits: a cheap and exact test that the point is the same).
+    inputs: [u64; CONTACT_INPUTS],
     state: Option<ContactState>,
     jacobian: FootJacobian,
     /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
@@ -65,6 +68,80 @@ fn wrench_index(key: Key) -> Option<usize> {
         Key::SegmentMoment(s, a) => Some(segment(s) + 3 + a.index()),
         _ => None,
     }
+}
+
+/// What a value reference is as an unknown, looked up once per process (the variable table
+/// is indexed by value reference): per call, checking and dispatching the unknowns is then an
+/// index, not a walk through the table's entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Unknown {
+    /// Not a Real output: no directional derivative.
+    Refused,
+    /// A segment-wrench output (`mean`: its step mean), its row in [`JacobianCache::wrenches`].
+    Wrench { row: usize, mean: bool },
+    /// Any other Real output (`mean`: step-averaged).
+    Other { mean: bool },
+}
+
+fn unknowns_table() -> &'static [Unknown] {
+    static TABLE: OnceLock<Vec<Unknown>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        variables()
+            .iter()
+            .map(|v| {
+                if v.causality != Causality::Output || v.var_type != VariableType::Real {
+                    return Unknown::Refused;
+                }
+                let mean = is_step_mean(v.key);
+                match wrench_index(instantaneous(v.key)) {
+                    Some(row) => Unknown::Wrench { row, mean },
+                    None => Unknown::Other { mean },
+                }
+            })
+            .collect()
+    })
+}
+
+/// The checks of a request with their messages (taken only when the table lookups refuse it).
+fn check_request(unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &[f64]) -> Result<(), EngineError> {
+    if knowns.len() != seed.len() || unknowns.len() != values.len() {
+        return Err(EngineError::new(format!(
+            "{} knowns with {} seed values, {} unknowns with {} result values",
+            knowns.len(),
+            seed.len(),
+            unknowns.len(),
+            values.len()
+        )));
+    }
+    for &vr in unknowns {
+        let v = variable(vr)?;
+        if v.causality != Causality::Output || v.var_type != VariableType::Real {
+            return Err(EngineError::new(format!("{} (value reference {vr}) is not a Real output: no directional derivative", v.name)));
+        }
+    }
+    for (&vr, &dv) in knowns.iter().zip(seed) {
+        let v = variable(vr)?;
+        if input_index(vr).is_none() {
+            return Err(EngineError::new(format!(
+                "{} (value reference {vr}) is not an input: in Co-Simulation the directional derivatives are taken with respect to inputs",
+                v.name
+            )));
+        }
+        if !dv.is_finite() {
+            return Err(EngineError::new(format!("the seed of {} is {dv}: a finite number is required", v.name)));
+        }
+    }
+    Ok(())
+}
+
+/// The first value reference of the 26 contact inputs where they are consecutive (then the
+/// test that the point is unchanged reads one slice of the store).
+fn contact_inputs_from() -> Option<u32> {
+    static FIRST: OnceLock<Option<u32>> = OnceLock::new();
+    *FIRST.get_or_init(|| {
+        let vrs = &inputs().vrs[..CONTACT_INPUTS];
+        vrs.iter().enumerate().all(|(i, &vr)| vr == vrs[0] + i as u32).then_some(vrs[0])
+    })
 }
 
 /// The instantaneous output a step-averaged one reads before the first step.
@@ -139,6 +216,21 @@ impl JacobianCache {
         Some(out)
     }
 
+    /// [`JacobianCache::entry`] for all 26 inputs at once (the same arithmetic, without the
+    /// dispatch per entry: this runs for the 12 wrench rows at every new point).
+    fn columns(&self, row: &[f64; 24]) -> [f64; CONTACT_INPUTS] {
+        let mut out = [0.0; CONTACT_INPUTS];
+        for (segment, (out, row)) in out.chunks_exact_mut(13).zip(row.chunks_exact(12)).enumerate() {
+            let g = &self.quaternion[segment];
+            out[..3].copy_from_slice(&row[..3]);
+            for (j, o) in out[3..7].iter_mut().enumerate() {
+                *o = (0..3).map(|k| row[3 + k] * g[(k, j)]).sum();
+            }
+            out[7..].copy_from_slice(&row[6..]);
+        }
+        out
+    }
+
     /// ∂output/∂input for `row` and contact input `input` (0..26, the table's order: per
     /// segment position, orientation w..z, velocity, angular velocity).
     fn entry(&self, row: &[f64; 24], input: usize) -> f64 {
@@ -158,72 +250,63 @@ impl Engine {
     /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
     /// written) for anything else, a non-finite seed, or where the outputs are undefined.
     pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
-        if knowns.len() != seed.len() || unknowns.len() != values.len() {
-            return Err(EngineError::new(format!(
-                "{} knowns with {} seed values, {} unknowns with {} result values",
-                knowns.len(),
-                seed.len(),
-                unknowns.len(),
-                values.len()
-            )));
+        // Checked through the per-value-reference tables first: a master reading the Jacobian
+        // column by column calls this once per input, and the variable table's lookups cost as
+        // much as answering a column from the cached partials. The messages come from the
+        // slower checks, only on a refusal.
+        let table = unknowns_table();
+        let valid = knowns.len() == seed.len()
+            && unknowns.len() == values.len()
+            && unknowns.iter().all(|&vr| table.get(vr as usize).is_some_and(|u| *u != Unknown::Refused))
+            && knowns.iter().zip(seed).all(|(&vr, dv)| input_index(vr).is_some() && dv.is_finite());
+        if !valid {
+            check_request(unknowns, knowns, seed, values)?;
         }
-        for &vr in unknowns {
-            let v = variable(vr)?;
-            if v.causality != Causality::Output || v.var_type != VariableType::Real {
-                return Err(EngineError::new(format!("{} (value reference {vr}) is not a Real output: no directional derivative", v.name)));
-            }
+        let (mut known_inputs, mut derivatives) = std::mem::take(&mut self.directional_scratch);
+        known_inputs.clear();
+        known_inputs.extend(knowns.iter().map(|&vr| input_index(vr).expect("checked above")));
+        derivatives.clear();
+        derivatives.resize(unknowns.len(), 0.0);
+        let outcome = self.derivatives_into(unknowns, &known_inputs, seed, &mut derivatives);
+        if outcome.is_ok() {
+            values.copy_from_slice(&derivatives);
         }
-        let mut known_inputs = Vec::with_capacity(knowns.len());
-        for (&vr, &dv) in knowns.iter().zip(seed) {
-            let v = variable(vr)?;
-            let Some(index) = input_index(vr) else {
-                return Err(EngineError::new(format!(
-                    "{} (value reference {vr}) is not an input: in Co-Simulation the directional derivatives are taken with respect to inputs",
-                    v.name
-                )));
-            };
-            if !dv.is_finite() {
-                return Err(EngineError::new(format!("the seed of {} is {dv}: a finite number is required", v.name)));
-            }
-            known_inputs.push(index);
-        }
+        self.directional_scratch = (known_inputs, derivatives);
+        outcome
+    }
+
+    /// The derivatives of checked `unknowns` along `seed` on the inputs `known_inputs` (their
+    /// indices), into `derivatives`; refused where the outputs or a derivative are undefined.
+    fn derivatives_into(&mut self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
         // No derivative where the outputs themselves are undefined (a zero quaternion, an overflow).
         self.result()?;
-        let derivatives = if self.dynamics.is_some() {
-            self.dynamics_directional(unknowns, &known_inputs, seed)?
+        let table = unknowns_table();
+        if self.dynamics.is_some() {
+            derivatives.copy_from_slice(&self.dynamics_directional(unknowns, known_inputs, seed)?);
         } else {
             let stepped = self.step_mean.is_some();
-            let need_full = unknowns.iter().any(|&vr| wrench_index(instantaneous(variable(vr).expect("checked above").key)).is_none());
+            let need_full = unknowns.iter().any(|&vr| matches!(table[vr as usize], Unknown::Other { .. }));
             let cache = self.contact_jacobian(need_full)?;
-            unknowns
-                .iter()
-                .map(|&vr| {
-                    let v = variable(vr).expect("checked above");
-                    let key = instantaneous(v.key);
-                    if stepped && is_step_mean(v.key) {
-                        return 0.0;
+            let contact_seed = || known_inputs.iter().zip(seed).filter(|(&i, _)| i < CONTACT_INPUTS);
+            for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
+                *d = match table[vr as usize] {
+                    Unknown::Wrench { mean: true, .. } | Unknown::Other { mean: true } if stepped => 0.0,
+                    Unknown::Wrench { row, .. } => {
+                        let row = &cache.wrenches[row];
+                        contact_seed().map(|(&i, &dv)| row[i] * dv).sum()
                     }
-                    if let Some(w) = wrench_index(key) {
-                        let row = &cache.wrenches[w];
-                        return known_inputs.iter().zip(seed).filter(|(&i, _)| i < CONTACT_INPUTS).map(|(&i, &dv)| row[i] * dv).sum();
-                    }
-                    match cache.row(key) {
-                        Some(row) => known_inputs
-                            .iter()
-                            .zip(seed)
-                            .filter(|(&i, _)| i < CONTACT_INPUTS)
-                            .map(|(&i, &dv)| cache.entry(&row, i) * dv)
-                            .sum(),
+                    Unknown::Other { .. } => match cache.row(instantaneous(variables()[vr as usize].key)) {
+                        Some(row) => contact_seed().map(|(&i, &dv)| cache.entry(&row, i) * dv).sum(),
                         _ => 0.0,
-                    }
-                })
-                .collect::<Vec<f64>>()
-        };
+                    },
+                    Unknown::Refused => unreachable!("checked by the caller"),
+                };
+            }
+        }
         if let Some((k, d)) = derivatives.iter().enumerate().find(|(_, d)| !d.is_finite()) {
             let name = &variable(unknowns[k])?.name;
             return Err(EngineError::new(format!("the directional derivative of {name} overflows ({d}) for these inputs and seed")));
         }
-        values.copy_from_slice(&derivatives);
         Ok(())
     }
 
@@ -232,14 +315,19 @@ impl Engine {
     fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
         let model = self.model.as_ref().expect("built by result");
         let vrs = &inputs().vrs;
-        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
         let stateful = model.friction_law.is_stateful();
+        let same_inputs = |c: &JacobianCache| match contact_inputs_from() {
+            Some(first) => self.store.reals_from(first, CONTACT_INPUTS).iter().zip(&c.inputs).all(|(x, &b)| x.to_bits() == b),
+            None => vrs[..CONTACT_INPUTS].iter().zip(&c.inputs).all(|(&vr, &b)| self.store.real_at(vr).to_bits() == b),
+        };
         let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
-            c.evaluation == self.evaluations && c.inputs == raw && c.state.as_ref() == stateful.then_some(&self.contact_state)
+            c.evaluation == self.evaluations && same_inputs(c) && c.state.as_ref() == stateful.then_some(&self.contact_state)
         });
         if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
             return Ok(self.jacobian_cache.as_ref().expect("fresh"));
         }
+        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
+        let bits = raw.map(f64::to_bits);
         let state = stateful.then_some(self.contact_state);
         let kinematics: FootKinematics = self.foot_kinematics()?;
         let model = self.model.as_ref().expect("built by result");
@@ -248,7 +336,7 @@ impl Engine {
         let cache = self.jacobian_cache.get_or_insert_with(|| {
             Box::new(JacobianCache {
                 evaluation,
-                inputs: raw,
+                inputs: bits,
                 state,
                 jacobian: FootJacobian::default(),
                 quaternion: [SMatrix::zeros(); 2],
@@ -258,7 +346,7 @@ impl Engine {
         });
         if !fresh {
             cache.evaluation = evaluation;
-            cache.inputs = raw;
+            cache.inputs = bits;
             cache.state = state;
             cache.full = false;
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
@@ -269,7 +357,7 @@ impl Engine {
                     for c in 0..12 {
                         row[12 * k + c] = block[(r, c)];
                     }
-                    cache.wrenches[6 * k + r] = std::array::from_fn(|i| cache.entry(&row, i));
+                    cache.wrenches[6 * k + r] = cache.columns(&row);
                 }
             }
         }
