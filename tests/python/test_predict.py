@@ -349,7 +349,8 @@ def test_written_external_loads_load_in_opensim_and_move_with_their_data(short_r
     for col in ("hip_flexion_r_moment", "ankle_angle_l_moment", "pelvis_ty_force"):
         np.testing.assert_allclose(again[col], reference[col], atol=1e-6, err_msg=col)
     mot = fo.read_sto(moved / "grf_predicted.mot")
-    assert 300 < mot["ground_force_r_vy"][:50].mean() < 1500  # right mid-stance carries the body
+    # Right mid-stance (0.45-0.70 s) carries the body: 729.1 N measured (the subject weighs ~706 N).
+    assert abs(mot["ground_force_r_vy"][:50].mean() - 729.1) < 0.03 * 729.1
 
 
 # Bad input --------------------------------------------------------------------------------------
