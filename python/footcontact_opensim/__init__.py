@@ -325,31 +325,49 @@ class FootContactFMU:
         self.fmu.fmi2GetReal(self.fmu.component, self._mean_vr, len(self._mean_vr), self._mean)
         return np.frombuffer(self._mean, dtype=np.float64).copy()
 
-    def wrench_jacobian(self, inputs: np.ndarray, eps_velocity=1e-5, eps_pose=1e-6) -> tuple[np.ndarray, np.ndarray]:
-        """Partial derivatives of the segment wrenches by finite differences through the FMU
-        at the current communication point (the FMU declares no directional derivatives).
+    def wrench_jacobian(self, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Partial derivatives of the segment wrenches at the inputs, from the FMU's directional
+        derivatives (`fmi2GetDirectionalDerivative`: exact, one call per column, no extra
+        evaluation of the contact).
 
         Both 12x12, in the spatial order [hindfoot (moment, force), toes (moment, force)] by
         [hindfoot (angular, linear), toes (angular, linear)]: `damping` = d wrench / d spatial
         velocity (angular velocity, origin velocity), `stiffness` = d wrench / d pose
-        displacement (small rotation about the ground axes, origin displacement). The nominal
-        inputs are set again at the end."""
-        base = spatial_wrench(self.evaluate(inputs))
+        displacement (small rotation about the ground axes, origin displacement; a rotation
+        by the small angle vector e changes the orientation quaternion q by (0, e / 2) * q)."""
+        if not hasattr(self, "_jac_unknown"):  # preallocated buffers, as for `evaluate`
+            from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+            spatial = [f"{seg}.{q}.{a}" for seg in SEGMENT_BODIES for q in ("moment", "force") for a in "xyz"]
+            unknown = [self.vars[n].valueReference for n in spatial]
+            self._jac_unknown = (fmi2ValueReference * 12)(*unknown)
+            self._jac_known = (fmi2ValueReference * len(self.input_vrs))(*self.input_vrs)
+            self._jac_seed = (fmi2Real * len(self.input_vrs))()
+            self._jac_column = (fmi2Real * 12)()
+            self._jac_seed_view = np.frombuffer(self._jac_seed, dtype=np.float64)
+            self._jac_column_view = np.frombuffer(self._jac_column, dtype=np.float64)
+        self.evaluate(inputs)
+
+        def column(seed: np.ndarray) -> np.ndarray:
+            self._jac_seed_view[:] = seed
+            self.fmu.fmi2GetDirectionalDerivative(self.fmu.component, self._jac_unknown, 12, self._jac_known,
+                                                  len(self.input_vrs), self._jac_seed, self._jac_column)
+            return self._jac_column_view.copy()
+
         damping, stiffness = np.empty((12, 12)), np.empty((12, 12))
         for b, seg in enumerate(SEGMENT_BODIES):
+            k = INPUT_NAMES.index(f"{seg}.orientation.w")
             for a, axis in enumerate(np.eye(3)):
                 for kind, quantity in ((0, "angular_velocity"), (1, "velocity")):
-                    u = inputs.copy()
-                    u[INPUT_NAMES.index(f"{seg}.{quantity}.{'xyz'[a]}")] += eps_velocity
-                    damping[:, 6 * b + 3 * kind + a] = (spatial_wrench(self.evaluate(u)) - base) / eps_velocity
-                u = inputs.copy()
-                k = INPUT_NAMES.index(f"{seg}.orientation.w")
-                u[k:k + 4] = quaternion_product(np.concatenate([[1.0], 0.5 * eps_pose * axis]), inputs[k:k + 4])
-                stiffness[:, 6 * b + a] = (spatial_wrench(self.evaluate(u)) - base) / eps_pose
-                u = inputs.copy()
-                u[INPUT_NAMES.index(f"{seg}.position.{'xyz'[a]}")] += eps_pose
-                stiffness[:, 6 * b + 3 + a] = (spatial_wrench(self.evaluate(u)) - base) / eps_pose
-        self.evaluate(inputs)
+                    seed = np.zeros(len(INPUT_NAMES))
+                    seed[INPUT_NAMES.index(f"{seg}.{quantity}.{'xyz'[a]}")] = 1.0
+                    damping[:, 6 * b + 3 * kind + a] = column(seed)
+                seed = np.zeros(len(INPUT_NAMES))
+                seed[k:k + 4] = quaternion_product(np.concatenate([[0.0], 0.5 * axis]), inputs[k:k + 4])
+                stiffness[:, 6 * b + a] = column(seed)
+                seed = np.zeros(len(INPUT_NAMES))
+                seed[INPUT_NAMES.index(f"{seg}.position.{'xyz'[a]}")] = 1.0
+                stiffness[:, 6 * b + 3 + a] = column(seed)
         return damping, stiffness
 
     def free(self):

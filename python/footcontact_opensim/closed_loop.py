@@ -17,8 +17,10 @@ with one of four couplings (`--coupling`):
   mobility: the plain master (set, doStep, get; one OpenSim integration per step) with the FMU's
     mobility coupling: it also sets each foot's interface mobility J M^-1 J^T from OpenSim and
     holds the FMU's step-mean wrenches;
-  linear: linearly implicit, one integration and one linear solve per step with the FMU's
-    wrench derivatives and the mobility;
+  linear: linearly implicit: the mobility master's step, then one 24 x 24 linear solve with the
+    FMU's directional derivatives (fmi2GetDirectionalDerivative) and both feet's mobility for
+    what each foot's instance cannot know (the other foot's wrench within the step, the master's
+    own last correction); one integration per step, no iteration;
   implicit: Newton iterations on the held wrench (2-4 integrations per step), the reference;
   explicit: the plain master without the mobility (zero-order hold of the wrench at t).
 The same simulation with OpenSim's SmoothSphereHalfSpaceForce contacts (the same six spheres
@@ -176,23 +178,40 @@ def mass_matrix(model, state, index) -> np.ndarray:
     return m.to_numpy()[np.ix_(index, index)]
 
 
-def linearly_implicit_wrench(slaves, inputs, outs, h, mobility, velocities, previous) -> np.ndarray:
-    """The wrench to hold over [t, t + h] by one linear solve (spatial order, both feet):
-    implicit Euler linearised at t, F = F0 + D dV + h K V1 with V1 = V0 + dV, and the host's
-    velocity change dV = h (a_obs + A (F - F_prev)) from its mobility A and its acceleration
-    a_obs over the previous step ((V0 - V_prev) / h): (I - h G A) F = F0 + h K V0 + h G (a_obs - A F_prev),
-    G = D + h K. `previous` = (V_prev, F_prev) of the last step, or None (then a_obs = 0 and
-    F_prev = F0: the host taken as in balance)."""
-    damping, g = contact_jacobians(slaves, inputs, outs, h)
-    stiffness = (g - damping) / h
-    f0 = np.concatenate([fo.spatial_wrench(outs[side]) for side in fo.SIDES])
+def contact_rates(slaves, inputs, outputs, h) -> np.ndarray:
+    """S = (h/2) D + (h^2/6) K for both feet (24 x 24 block diagonal, spatial order): the change
+    of a foot's step-mean wrench per unit change of the host acceleration held over the step (it
+    changes the velocity by tau da and the pose by tau^2/2 da, whose means over the step are h/2
+    and h^2/6), from the FMU's wrench derivatives at t; zero for a foot without contact."""
+    damping, g = contact_jacobians(slaves, inputs, outputs, h)
+    return 0.5 * h * damping + h / 6 * (g - damping)
+
+
+def cross_corrected_wrench(means, rates, mobility, previous) -> np.ndarray:
+    """The linear master's wrench to hold over [t, t + h] (spatial order, both feet): the FMU's
+    step means M corrected, by one 24 x 24 solve, for the host acceleration that each foot's
+    instance could not know at t.
+
+    Each instance predicts its segments' motion from its own 12 x 12 block B of the mobility and
+    from the acceleration it observed over the last step, taking the host to have held its own
+    step means. It misses the other foot's change of wrench within the step (through the
+    off-diagonal blocks C of the mobility) and the master's own correction of the last step (the
+    host held F_prev, not M_prev): its host acceleration is off by
+    da = C (F - F_prev) - B (F_prev - M_prev). A foot's step mean answers da through its own
+    mobility with R = (I - S B)^-1 S (S from `contact_rates`), so F = M + R da is linear in F:
+    (I - R C) F = M - R (C F_prev + B (F_prev - M_prev)), one solve and no iteration (nothing in
+    it is nonlinear: the contact's nonlinearity within the step is the FMU's, solved in its step).
+    `previous` = (F_prev, M_prev), or None at the first step (then F = M)."""
     if previous is None:
-        observed, f_prev = np.zeros(24), f0
-    else:
-        observed, f_prev = (velocities - previous[0]) / h, previous[1]
-    lhs = np.eye(24) - h * g @ mobility
-    rhs = f0 + h * stiffness @ velocities + h * g @ (observed - mobility @ f_prev)
-    return np.linalg.solve(lhs, rhs)
+        return means
+    own = np.zeros_like(mobility)
+    for i in range(len(fo.SIDES)):
+        own[12 * i:12 * i + 12, 12 * i:12 * i + 12] = mobility[12 * i:12 * i + 12, 12 * i:12 * i + 12]
+    cross = mobility - own
+    response = np.linalg.solve(np.eye(24) - rates @ own, rates)
+    held_prev, means_prev = previous
+    rhs = means - response @ (cross @ held_prev + own @ (held_prev - means_prev))
+    return np.linalg.solve(np.eye(24) - response @ cross, rhs)
 
 
 def foot_mobility(mobility: np.ndarray, i: int) -> np.ndarray:
@@ -281,16 +300,18 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
       coupling = 'mobility': the plain master with the FMU's mobility coupling: set the inputs
         and each foot's interface mobility (its 12 x 12 block of J M^-1 J^T), doStep, hold the
         step-mean wrenches (one integration per step);
-      coupling = 'linear': linearly implicit (`linearly_implicit_wrench`: one linear solve with
-        the FMU's wrench derivatives and the mobility, one integration per step);
+      coupling = 'linear': linearly implicit: the mobility master's step (the FMU integrates the
+        contact along the host's predicted motion within the step), then `cross_corrected_wrench`:
+        one linear solve with the FMU's directional derivatives at t and the 24 x 24 mobility of
+        both feet (one integration per step, no iteration);
       coupling = 'explicit': the FMU's wrenches of time t (zero-order hold, the plain scheme);
       coupling = 'implicit': implicit Euler coupling. The wrench W held over [t, t + H] is the
         FMU's wrench at the step's end state. After a predictor step with W(t), up to
         `iterations` Newton steps W += (I - H (D + H K) A)^-1 r, each redoing the step (until
         |r| < NEWTON_TOLERANCE; D, K re-derived at the iterate when |r| falls by less than half:
         a contact came or went), with D, K the FMU's
-        wrench derivatives by velocity and pose (finite differences through its inputs at t;
-        the FMU declares no directional derivatives), A = J M^-1 J^T the segments' mobility from
+        wrench derivatives by velocity and pose (the FMU's directional derivatives at t),
+        A = J M^-1 J^T the segments' mobility from
         OpenSim, and r = D (V1 - V0) + H K V1 (the linearised change, first iteration: robust
         when the predictor overshoots) or W_FMU(x(t + H)) - W (later ones; the FMU evaluated at
         the end state at the current communication point: set inputs, get outputs, no doStep,
@@ -335,7 +356,7 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
         return s, out
 
     rows, status = [], "stable"
-    previous = None  # the linear coupling's (velocities, held wrench) of the last step
+    previous = None  # the linear master's (held wrench, FMU step means) of the last step
     newton = {"iterations": 0, "jacobian_refreshes": 0, "unconverged_steps": 0}
     grf = {side: np.zeros(3) for side in fo.SIDES}
     mobility_time = -np.inf  # when the mobility coupling's W was last computed
@@ -348,28 +369,29 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
             if contact == "fmu":
                 seen = probe.observe(state)
                 inputs = {side: feet[side].inputs(seen) for side in fo.SIDES}
-            if contact == "fmu" and coupling == "mobility":
+            if contact == "fmu" and coupling in ("mobility", "linear"):
                 mobility = None  # (the FMU keeps the W set last)
                 if t - mobility_time >= mobility_period - 1e-9:
                     mobility, mobility_time = fo.segment_mobility(model, seen), t
+                    both_feet = mobility  # (the linear master also uses the blocks between the feet)
+                if coupling == "linear":  # the wrench derivatives at t, before the FMU steps on
+                    outs = {side: slaves[side].evaluate(inputs[side]) for side in fo.SIDES}
+                    rates = contact_rates(slaves, inputs, outs, h)
                 held = {side: slaves[side].coupled_step(t, h, inputs[side], None if mobility is None else foot_mobility(mobility, i))
                         for i, side in enumerate(fo.SIDES)}
+                if coupling == "linear":
+                    means = np.concatenate([fo.wrench_from_spatial(held[side]) for side in fo.SIDES])
+                    spatial = cross_corrected_wrench(means, rates, both_feet, previous)
+                    previous = (spatial, means)
+                    held = {side: fo.wrench_from_spatial(spatial[12 * i:12 * i + 12]) for i, side in enumerate(fo.SIDES)}
                 grf = {side: held[side][0:3] + held[side][6:9] for side in fo.SIDES}
                 for side in fo.SIDES:
                     wrenches.apply(state, side, held[side])
             elif contact == "fmu":
                 outs = {side: slaves[side].evaluate(inputs[side]) for side in fo.SIDES}
                 grf = {side: fo.outputs_block(outs[side], "grf.force") for side in fo.SIDES}
-                if coupling == "linear":
-                    velocities = np.concatenate([fo.segment_spatial_velocities(model, seen, side) for side in fo.SIDES])
-                    spatial = linearly_implicit_wrench(slaves, inputs, outs, h, fo.segment_mobility(model, seen), velocities, previous)
-                    previous = (velocities, spatial)
-                    held = {side: fo.wrench_from_spatial(spatial[12 * i:12 * i + 12]) for i, side in enumerate(fo.SIDES)}
-                    grf = {side: held[side][0:3] + held[side][6:9] for side in fo.SIDES}
-                else:
-                    held = outs
                 for side in fo.SIDES:
-                    wrenches.apply(state, side, held[side])
+                    wrenches.apply(state, side, outs[side])
             if max(grf["r"][1], grf["l"][1]) > MAX_GRF_BW * body_weight or not all(np.all(np.isfinite(g)) for g in grf.values()):
                 raise FloatingPointError(f"GRF {max(grf['r'][1], grf['l'][1]):.0f} N at t = {t:.4f} s")
             if contact == "fmu" and coupling == "implicit":  # (it redoes the step from `start`)
@@ -413,7 +435,7 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
                     state, out = run_steps(corrected, t, grf)
                 else:
                     newton["unconverged_steps"] += 1
-            if coupling != "mobility":  # (the mobility coupling stepped the FMU above)
+            if coupling not in ("mobility", "linear"):  # (the mobility coupling stepped the FMU above)
                 for side, slave in slaves.items():
                     slave.do_step(t, h)
             rows += out
