@@ -53,7 +53,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 import footcontact_opensim as fo
-from .inverse_dynamics import save_figure, workflow_arguments
+from .inverse_dynamics import save_figure, workflow_arguments, write_summary
 from .predict import rms
 
 PROG = "footcontact-closed-loop"
@@ -608,9 +608,7 @@ def workflow(argv=None) -> dict:
         }
     if not args.no_plot:
         plot(args.out / "closed_loop.png", runs, measured)
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
-    print(json.dumps(summary, indent=1))
-    return summary
+    return write_summary(args.out, summary)
 
 
 

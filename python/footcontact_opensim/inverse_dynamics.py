@@ -128,6 +128,14 @@ def save_figure(fig, path: Path):
     plt.close(fig)
 
 
+def write_summary(out: Path, summary: dict, shown: dict | None = None) -> dict:
+    """Writes a workflow's summary.json to `out`, prints `shown` (default: all of it) and returns
+    the summary."""
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps(summary if shown is None else shown, indent=1))
+    return summary
+
+
 def workflow_arguments(prog: str, doc: str, out: str, start: float, stop: float) -> argparse.ArgumentParser:
     """The options both OpenSim workflows take: --fmu, --out (under target/opensim/), --start,
     --stop (s), --no-plot."""
@@ -298,9 +306,7 @@ def workflow(argv=None) -> dict:
         plot(args.out / "id.png", times, predicted, measured, id_m, id_p, mass, fit_window)
         plot_residuals(args.out / "pelvis_residuals.png", id_m, id_p)
         summary["files"] = sorted(p.name for p in args.out.iterdir())
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
-    print(json.dumps({k: summary[k] for k in ("floor", "id", "wall_time_s")}, indent=1))
-    return summary
+    return write_summary(args.out, summary, {k: summary[k] for k in ("floor", "id", "wall_time_s")})
 
 
 

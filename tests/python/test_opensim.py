@@ -253,6 +253,48 @@ def test_segment_mobility_predicts_the_response_to_a_held_wrench(model_and_traje
         np.testing.assert_allclose(response, predicted, atol=0.02 * np.abs(response).max())
 
 
+@pytest.mark.parametrize("side,t", [("r", 0.55), ("l", 0.95)])
+def test_wrench_jacobian_from_directional_derivatives(fmu, model_and_trajectory, side, t):
+    """The masters' wrench derivatives (fmi2GetDirectionalDerivative, seeds mapped to the spatial
+    velocities and to small rotations about the ground axes) equal central differences of the
+    FMU's wrench through its inputs, in stance (right mid-stance, left loading)."""
+    model, state, trajectory = model_and_trajectory
+    trajectory.set_state(state, t)
+    model.realizeVelocity(state)
+    u = fo.FootKinematics(model, side).inputs(state)
+    slave = fo.FootContactFMU(fmu, side, {"floor.height": FLOOR}, start_time=t)
+    try:
+        assert fo.output(slave.evaluate(u), "grf.force.y") > 300
+        damping, stiffness = slave.wrench_jacobian(u)
+
+        def wrench(x):
+            return fo.spatial_wrench(slave.evaluate(x))
+
+        eps = 1e-7
+        for b, seg in enumerate(fo.SEGMENT_BODIES):
+            q = fo.INPUT_NAMES.index(f"{seg}.orientation.w")
+            for a, axis in enumerate(np.eye(3)):
+                for kind, quantity in ((0, "angular_velocity"), (1, "velocity")):
+                    plus, minus = u.copy(), u.copy()
+                    plus[fo.INPUT_NAMES.index(f"{seg}.{quantity}.{'xyz'[a]}")] += eps
+                    minus[fo.INPUT_NAMES.index(f"{seg}.{quantity}.{'xyz'[a]}")] -= eps
+                    column = (wrench(plus) - wrench(minus)) / (2 * eps)
+                    np.testing.assert_allclose(damping[:, 6 * b + 3 * kind + a], column, atol=1e-4 * np.abs(damping).max())
+                plus, minus = u.copy(), u.copy()
+                plus[q:q + 4] = fo.quaternion_product(np.concatenate([[1.0], 0.5 * eps * axis]), u[q:q + 4])
+                minus[q:q + 4] = fo.quaternion_product(np.concatenate([[1.0], -0.5 * eps * axis]), u[q:q + 4])
+                column = (wrench(plus) - wrench(minus)) / (2 * eps)
+                np.testing.assert_allclose(stiffness[:, 6 * b + a], column, atol=1e-4 * np.abs(stiffness).max())
+                plus, minus = u.copy(), u.copy()
+                plus[fo.INPUT_NAMES.index(f"{seg}.position.{'xyz'[a]}")] += eps
+                minus[fo.INPUT_NAMES.index(f"{seg}.position.{'xyz'[a]}")] -= eps
+                column = (wrench(plus) - wrench(minus)) / (2 * eps)
+                np.testing.assert_allclose(stiffness[:, 6 * b + 3 + a], column, atol=1e-4 * np.abs(stiffness).max())
+        assert np.abs(stiffness).max() > 1e4 and np.abs(damping).max() > 100  # the contact is loaded
+    finally:
+        slave.free()
+
+
 def test_workflow2_closed_loop_short_window(fmu_path, tmp_path):
     """30 ms of right mid-stance closed loop at a 1 ms communication step (implicit coupling),
     and the same with OpenSim's own contact: finite states, GRF within physical bounds, the
@@ -281,7 +323,7 @@ def test_workflow2_plain_master_with_the_mobility_coupling(fmu_path, tmp_path):
     """100 ms of right stance closed loop with the plain master (set, doStep, get: one OpenSim
     integration per step) and the FMU's mobility coupling at 2 and 5 ms: stable, on track, and
     the right foot's vertical force (means over the steps) within 5 % of body weight (RMS) of the
-    implicit 1 ms reference; the linearly implicit master at 2 ms too."""
+    implicit 1 ms reference; the linearly implicit master at 2 and 5 ms too."""
     summary = closed_loop.workflow(
         ["--fmu", fmu_path, "--start", "0.50", "--stop", "0.60", "--steps", "1,2,5", "--coupling", "implicit,mobility,linear",
          "--out", str(tmp_path), "--no-plot", "--no-opensim-contact"]
@@ -289,7 +331,7 @@ def test_workflow2_plain_master_with_the_mobility_coupling(fmu_path, tmp_path):
     body_weight = 85.27 * 9.80665
     runs = {(r["coupling"], round(r["comm_step_s"] * 1e3)): r for r in summary["runs"]}
     reference = np.genfromtxt(tmp_path / "closed_loop_implicit_1ms.csv", delimiter=",", skip_header=1)
-    for coupling, ms in [("mobility", 2), ("mobility", 5), ("linear", 2)]:
+    for coupling, ms in [("mobility", 2), ("mobility", 5), ("linear", 2), ("linear", 5)]:
         run = runs[(coupling, ms)]
         assert run["status"] == "stable", run
         assert run["pelvis_track_error_max_m"] < 0.01
@@ -299,3 +341,34 @@ def test_workflow2_plain_master_with_the_mobility_coupling(fmu_path, tmp_path):
         mean = lambda fy: fy.reshape(-1, ms).mean(axis=1)  # noqa: E731
         rms = np.sqrt(np.mean((mean(rows[:, 2]) - mean(reference[:, 2])) ** 2))
         assert rms < 0.05 * body_weight, f"{coupling} {ms} ms: {rms:.1f} N RMS from the implicit 1 ms run"
+
+
+def test_workflow2_linear_master_through_double_support(fmu, tmp_path):
+    """The linearly implicit master (the mobility master's step and one solve with the FMU's
+    directional derivatives) at 5 and 10 ms over right push-off and left heel strike
+    (0.80-0.95 s, double support: where the solve couples the feet): stable, on track, the right
+    foot below two body weights (the earlier linearised implicit Euler master ran to 5.8 kN here
+    at 10 ms) and the left foot, landing in the window, within 5 % of body weight (RMS of the
+    means over the steps) of the implicit 1 ms reference. (The right foot starts loaded from the
+    IK pose: at 10 ms its start transient rings for ~50 ms, which the full window's statistics skip.)"""
+    t0, t1 = 0.80, 0.95
+    model = osim.Model(str(fo.MODEL_FILE))
+    model.initSystem()
+    ff = closed_loop.feedforward(fo.CoordinateTrajectory(model), t0 - 0.05, t1 + 0.05, tmp_path)
+    body_weight = 85.27 * 9.80665
+
+    def run(coupling, h):
+        return closed_loop.simulate("fmu", fmu, t0, t1, h, FLOOR, ff, coupling=coupling)
+
+    reference = run("implicit", 0.001)
+    assert reference["status"] == "stable", reference["status"]
+    for ms in (5, 10):
+        result = run("linear", ms * 1e-3)
+        assert result["status"] == "stable", (ms, result["status"])
+        rows = result["rows"]
+        assert rows.shape == reference["rows"].shape and np.all(np.isfinite(rows))
+        assert np.abs(rows[:, 13:16]).max() < 0.01
+        assert rows[:, 2].max() < 2 * body_weight, f"{ms} ms: right foot {rows[:, 2].max():.0f} N"
+        mean = lambda fy: fy.reshape(-1, ms).mean(axis=1)  # noqa: E731
+        rms = np.sqrt(np.mean((mean(rows[:, 5]) - mean(reference["rows"][:, 5])) ** 2))
+        assert rms < 0.05 * body_weight, f"{ms} ms, left foot: {rms:.1f} N RMS from the implicit 1 ms run"
