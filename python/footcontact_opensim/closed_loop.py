@@ -376,12 +376,15 @@ def simulate(contact: str, fmu, t0: float, t1: float, comm_step: float, floor_he
                     both_feet = mobility  # (the linear master also uses the blocks between the feet)
                 if coupling == "linear":  # the wrench derivatives at t, before the FMU steps on
                     outs = {side: slaves[side].evaluate(inputs[side]) for side in fo.SIDES}
-                    rates = contact_rates(slaves, inputs, outs, h)
+                    # One foot in the air: its wrench stays zero, nothing couples the feet and
+                    # the solve is skipped (the FMU's own step holds), with its derivative calls.
+                    double_support = all(fo.output(outs[side], "grf.force.y") > 0 for side in fo.SIDES)
+                    rates = contact_rates(slaves, inputs, outs, h) if double_support else None
                 held = {side: slaves[side].coupled_step(t, h, inputs[side], None if mobility is None else foot_mobility(mobility, i))
                         for i, side in enumerate(fo.SIDES)}
                 if coupling == "linear":
                     means = np.concatenate([fo.wrench_from_spatial(held[side]) for side in fo.SIDES])
-                    spatial = cross_corrected_wrench(means, rates, both_feet, previous)
+                    spatial = cross_corrected_wrench(means, rates, both_feet, previous) if double_support else means
                     previous = (spatial, means)
                     held = {side: fo.wrench_from_spatial(spatial[12 * i:12 * i + 12]) for i, side in enumerate(fo.SIDES)}
                 grf = {side: held[side][0:3] + held[side][6:9] for side in fo.SIDES}
