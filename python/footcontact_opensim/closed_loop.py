@@ -222,7 +222,10 @@ def foot_mobility(mobility: np.ndarray, i: int) -> np.ndarray:
 
 def contact_jacobians(slaves, inputs, outputs, h) -> tuple[np.ndarray, np.ndarray]:
     """D and D + h K for both feet (24x24 block diagonals, spatial order): the FMU's wrench
-    derivatives by velocity and by pose at the step's start, zero for a foot without contact."""
+    derivatives by velocity and by pose at the step's start, zero for a foot without contact.
+    From fmi2GetDirectionalDerivative (`FootContactFMU.wrench_jacobian`): the exact partials of
+    the branch the contact is on, one call per column, where differences through the inputs
+    cost an evaluation per column and straddle the kinks (contact onset, friction transition)."""
     from scipy.linalg import block_diag
 
     d, g = [], []
