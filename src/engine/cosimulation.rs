@@ -105,6 +105,8 @@ pub struct Engine {
     pub(super) outputs_integrated: bool,
     /// The contact mode's partials at the point they were computed for (directional derivatives).
     pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
+    /// The dynamics mode's partials at the point they were computed for (directional derivatives).
+    pub(super) dynamics_jacobian: Option<Box<super::directional::DynamicsJacobianCache>>,
     /// Counts the evaluations of `result` for new inputs or parameters (what the cache is keyed on).
     pub(super) evaluations: u64,
     /// Reused buffers of the directional derivatives (the knowns' input indices, the results
@@ -200,6 +202,7 @@ impl Engine {
             dynamics_outputs: None,
             outputs_integrated: false,
             jacobian_cache: None,
+            dynamics_jacobian: None,
             evaluations: 0,
             directional_scratch: (Vec::new(), Vec::new()),
         }

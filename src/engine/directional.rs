@@ -15,30 +15,32 @@
 //! first step they read the current values, and take their derivatives); the dynamics mode's
 //! outputs read 0 in this mode: derivative 0.
 //!
-//! **Dynamics mode**: the outputs depend on the driving inputs through the re-attached chain;
-//! there the derivative is the central difference of the outputs along the seed (±1e-6 in its
-//! largest component), not analytic.
+//! **Dynamics mode**: the outputs depend on the driving inputs through the re-attached chain
+//! (the toes' MTP state and the friction anchors held): analytic, from
+//! [`FootDynamics::output_partials_into`](crate::dynamics::FootDynamics::output_partials_into)
+//! (kinematics, contact, the toes' equation, knee load, energies; both formulations), computed
+//! once per point and reused while inputs, slopes, parameters and state stay the same; the shank
+//! orientation's columns through the normalisation as above. The MTP state, spring energy and
+//! dissipated totals are held (0), and so is the constraint residual (0 by construction).
 use std::sync::OnceLock;
 
 use nalgebra::{Matrix3, SMatrix};
 
-use model_description::{variables, Causality, Key, Segment, VariableType};
+use model_description::{variables, Causality, DynamicsKey, Key, Segment, VariableType};
 
 use crate::contact::jacobian::{FootJacobian, Row12};
-use crate::contact::{ContactState, FootKinematics};
-use crate::dynamics::FootOutputs;
+use crate::contact::{ContactState, FootKinematics, Quaternion};
+use crate::dynamics::derivatives::DriveRow;
+use crate::dynamics::{OutputPartials, PartialsPoint, DRIVE_COORDINATES};
 
 use super::cosimulation::{input_index, inputs, Engine, INPUT_COUNT};
-use super::dynamics_mode::{drive_sample, output_real as dynamics_output, DRIVE_INPUTS};
-use super::outputs::{is_step_mean, output_real};
+use super::dynamics_mode::{drive_sample, DRIVE_INPUTS};
+use super::outputs::is_step_mean;
 use super::variables::variable;
 use super::EngineError;
 
 /// Inputs of the contact mode: 13 per segment.
 const CONTACT_INPUTS: usize = 26;
-
-/// Half-width of the dynamics mode's central difference, in the seed's largest component.
-pub const DYNAMICS_DIFFERENCE_STEP: f64 = 1e-6;
 
 /// The contact partials and the point they hold for: the evaluation of the result (a new one
 /// for every change of inputs or parameters through the setters), the inputs (a step moves them
@@ -165,55 +167,58 @@ fn quaternion_map(q: [f64; 4]) -> SMatrix<f64, 3, 4> {
     g * (2.0 / norm)
 }
 
-impl JacobianCache {
-    /// The row of output `key` over the 24 segment coordinates; None: derivative 0. (Copied
-    /// element by element: nalgebra's `into_owned` of a view goes through an iterator.)
-    fn row(&self, key: Key) -> Option<[f64; 24]> {
-        let j = &self.jacobian;
-        let mut out = [0.0; 24];
-        let mut from = |m: &dyn Fn(usize) -> f64, offset: usize, count: usize| {
-            for c in 0..count {
-                out[offset + c] = m(c);
-            }
-        };
-        let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
-        let segment_block = |s: Segment| if s == Segment::Hindfoot { &j.hindfoot } else { &j.toes };
-        match key {
-            Key::GrfForce(a) => from(&|c| j.grf_force[(a.index(), c)], 0, 24),
-            Key::GrfMoment(a) => from(&|c| j.grf_moment[(a.index(), c)], 0, 24),
-            Key::GrfCop(a) => from(&|c| j.cop[(a.index(), c)], 0, 24),
-            Key::GrfFreeMoment => from(&|c| j.free_moment[c], 0, 24),
-            Key::SegmentForce(s, a) => from(&|c| segment_block(s)[(a.index(), c)], offset(s), 12),
-            Key::SegmentMoment(s, a) => from(&|c| segment_block(s)[(3 + a.index(), c)], offset(s), 12),
-            Key::SpherePenetration(i)
-            | Key::SpherePenetrationRate(i)
-            | Key::SphereNormalForce(i)
-            | Key::SphereFriction(i, _)
-            | Key::SphereFrictionCoulomb(i)
-            | Key::SphereFrictionStribeck(i)
-            | Key::SphereFrictionViscous(i) => {
-                if i >= j.sphere_count {
-                    return None;
-                }
-                let s = &j.spheres[i];
-                let row: &Row12 = match key {
-                    Key::SpherePenetration(_) => &s.penetration,
-                    Key::SpherePenetrationRate(_) => &s.penetration_rate,
-                    Key::SphereNormalForce(_) => &s.normal_force,
-                    Key::SphereFrictionCoulomb(_) => &s.terms[0],
-                    Key::SphereFrictionStribeck(_) => &s.terms[1],
-                    Key::SphereFrictionViscous(_) => &s.terms[2],
-                    Key::SphereFriction(_, a) => {
-                        from(&|c| s.friction[(a.index(), c)], offset(j.segments[i]), 12);
-                        return Some(out);
-                    }
-                    _ => return None,
-                };
-                from(&|c| row[c], offset(j.segments[i]), 12);
-            }
-            _ => return None,
+/// The row of contact output `key` over the 24 segment coordinates; None: derivative 0. (Copied
+/// element by element: nalgebra's `into_owned` of a view goes through an iterator.)
+fn contact_row(j: &FootJacobian, key: Key) -> Option<[f64; 24]> {
+    let mut out = [0.0; 24];
+    let mut from = |m: &dyn Fn(usize) -> f64, offset: usize, count: usize| {
+        for c in 0..count {
+            out[offset + c] = m(c);
         }
-        Some(out)
+    };
+    let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
+    let segment_block = |s: Segment| if s == Segment::Hindfoot { &j.hindfoot } else { &j.toes };
+    match key {
+        Key::GrfForce(a) => from(&|c| j.grf_force[(a.index(), c)], 0, 24),
+        Key::GrfMoment(a) => from(&|c| j.grf_moment[(a.index(), c)], 0, 24),
+        Key::GrfCop(a) => from(&|c| j.cop[(a.index(), c)], 0, 24),
+        Key::GrfFreeMoment => from(&|c| j.free_moment[c], 0, 24),
+        Key::SegmentForce(s, a) => from(&|c| segment_block(s)[(a.index(), c)], offset(s), 12),
+        Key::SegmentMoment(s, a) => from(&|c| segment_block(s)[(3 + a.index(), c)], offset(s), 12),
+        Key::SpherePenetration(i)
+        | Key::SpherePenetrationRate(i)
+        | Key::SphereNormalForce(i)
+        | Key::SphereFriction(i, _)
+        | Key::SphereFrictionCoulomb(i)
+        | Key::SphereFrictionStribeck(i)
+        | Key::SphereFrictionViscous(i) => {
+            if i >= j.sphere_count {
+                return None;
+            }
+            let s = &j.spheres[i];
+            let row: &Row12 = match key {
+                Key::SpherePenetration(_) => &s.penetration,
+                Key::SpherePenetrationRate(_) => &s.penetration_rate,
+                Key::SphereNormalForce(_) => &s.normal_force,
+                Key::SphereFrictionCoulomb(_) => &s.terms[0],
+                Key::SphereFrictionStribeck(_) => &s.terms[1],
+                Key::SphereFrictionViscous(_) => &s.terms[2],
+                Key::SphereFriction(_, a) => {
+                    from(&|c| s.friction[(a.index(), c)], offset(j.segments[i]), 12);
+                    return Some(out);
+                }
+                _ => return None,
+            };
+            from(&|c| row[c], offset(j.segments[i]), 12);
+        }
+        _ => return None,
+    }
+    Some(out)
+}
+
+impl JacobianCache {
+    fn row(&self, key: Key) -> Option<[f64; 24]> {
+        contact_row(&self.jacobian, key)
     }
 
     /// [`JacobianCache::entry`] for all 26 inputs at once (the same arithmetic, without the
@@ -242,6 +247,48 @@ impl JacobianCache {
             7..=9 => row[c + 6 + local - 7],
             _ => row[c + 9 + local - 10],
         }
+    }
+}
+
+/// The dynamics mode's partials and the point they hold for (the drive sample from the inputs
+/// and slopes, the held MTP state and anchors, the model).
+#[derive(Debug, Clone)]
+pub struct DynamicsJacobianCache {
+    point: PartialsPoint,
+    partials: OutputPartials,
+    /// The re-attached hindfoot's and toes' orientations (their quaternion outputs' partials).
+    orientations: [Quaternion; 2],
+}
+
+impl DynamicsJacobianCache {
+    /// The row of output `key` over the drive coordinates; None: derivative 0.
+    fn row(&self, key: Key) -> Option<DriveRow> {
+        let p = &self.partials;
+        let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
+        let kinematic = |k: usize| p.kinematics.row(k).into_owned();
+        Some(match key {
+            Key::Dynamics(DynamicsKey::ComputedPosition(s, a)) => kinematic(offset(s) + a.index()),
+            Key::Dynamics(DynamicsKey::ComputedVelocity(s, a)) => kinematic(offset(s) + 6 + a.index()),
+            Key::Dynamics(DynamicsKey::ComputedAngularVelocity(s, a)) => kinematic(offset(s) + 9 + a.index()),
+            Key::Dynamics(DynamicsKey::ComputedOrientation(s, part)) => {
+                // exp(δθ) q ≈ (1, δθ/2) q: δw = −½ u·δθ, δu = ½ (w δθ + δθ × u).
+                let q = self.orientations[usize::from(s == Segment::Toes)];
+                let (w, u) = (q.w, q.imag());
+                let rotation = p.kinematics.fixed_view::<3, DRIVE_COORDINATES>(offset(s) + 3, 0);
+                match part.index() {
+                    0 => -0.5 * u.transpose() * rotation,
+                    i => 0.5 * (rotation.row(i - 1) * w - (u.cross_matrix() * rotation).row(i - 1)),
+                }
+            }
+            Key::Dynamics(DynamicsKey::KneeForce(a)) => p.knee_force.row(a.index()).into_owned(),
+            Key::Dynamics(DynamicsKey::KneeMoment(a)) => p.knee_moment.row(a.index()).into_owned(),
+            Key::Dynamics(DynamicsKey::KineticEnergy) => p.kinetic_energy,
+            Key::Dynamics(DynamicsKey::ContactEnergy) => p.contact_energy,
+            // The MTP state, spring energy and dissipated totals are the held state; the
+            // constraint residual is 0 at every re-attached point.
+            Key::Dynamics(_) => return None,
+            contact => p.over_drive(&contact_row(&p.contact, contact)?),
+        })
     }
 }
 
@@ -282,7 +329,7 @@ impl Engine {
         self.result()?;
         let table = unknowns_table();
         if self.dynamics.is_some() {
-            derivatives.copy_from_slice(&self.dynamics_directional(unknowns, known_inputs, seed)?);
+            self.dynamics_directional(unknowns, known_inputs, seed, derivatives)?;
         } else {
             let stepped = self.step_mean.is_some();
             let need_full = unknowns.iter().any(|&vr| matches!(table[vr as usize], Unknown::Other { .. }));
@@ -368,8 +415,9 @@ impl Engine {
         Ok(cache)
     }
 
-    /// The dynamics mode: central differences of the re-attached outputs along the seed.
-    fn dynamics_directional(&self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64]) -> Result<Vec<f64>, EngineError> {
+    /// The dynamics mode: the analytic partials of the re-attached outputs (computed once per
+    /// point, see [`DynamicsJacobianCache`]) along the seed, into `derivatives`.
+    fn dynamics_directional(&mut self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
         let first = INPUT_COUNT - DRIVE_INPUTS;
         let mut direction = [0.0; DRIVE_INPUTS];
         for (&i, &dv) in known_inputs.iter().zip(seed) {
@@ -377,37 +425,42 @@ impl Engine {
                 direction[i - first] += dv;
             }
         }
-        let largest = direction.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
-        if largest == 0.0 {
-            return Ok(vec![0.0; unknowns.len()]);
+        if direction.iter().all(|&d| d == 0.0) {
+            derivatives.fill(0.0);
+            return Ok(());
         }
-        let h = DYNAMICS_DIFFERENCE_STEP / largest;
-        let dynamics = self.dynamics.as_ref().expect("dynamics mode");
         let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
         let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.input_slopes[first + i]);
-        let at = |sign: f64| -> Result<FootOutputs, EngineError> {
-            let moved = std::array::from_fn(|i| values[i] + sign * h * direction[i]);
-            let outputs = dynamics.outputs_for(&drive_sample(&moved, &slopes)?)?;
+        let sample = drive_sample(&values, &slopes)?;
+        let foot = &self.dynamics.as_ref().expect("dynamics mode").foot;
+        let point = foot.partials_point(&sample);
+        if !self.dynamics_jacobian.as_ref().is_some_and(|c| c.point == point) {
+            let mut cache = self.dynamics_jacobian.take().unwrap_or_else(|| Box::new(DynamicsJacobianCache { point: point.clone(), partials: OutputPartials::default(), orientations: [Quaternion::identity(); 2] }));
+            let (point, outputs) = foot.output_partials_into(&sample, &mut cache.partials).map_err(|e| EngineError::new(format!("mode = dynamics: {}", e.message)))?;
             self.check_dynamics_finite(&outputs)?;
-            Ok(outputs)
-        };
-        let (ahead, behind) = (at(1.0)?, at(-1.0)?);
+            cache.point = point;
+            cache.orientations = [outputs.hindfoot.orientation, outputs.toes.orientation];
+            self.dynamics_jacobian = Some(cache);
+        }
+        let cache = self.dynamics_jacobian.as_ref().expect("computed above");
+        // The seed in the drive coordinates: the orientation's through its normalisation.
+        let rotation = quaternion_map([values[6], values[7], values[8], values[9]]) * nalgebra::Vector4::new(direction[6], direction[7], direction[8], direction[9]);
+        let mut delta = [0.0; DRIVE_COORDINATES];
+        delta[..6].copy_from_slice(&direction[..6]);
+        delta[6..9].copy_from_slice(rotation.as_slice());
+        delta[9..].copy_from_slice(&direction[10..]);
         let stepped = self.step_mean.is_some();
-        Ok(unknowns
-            .iter()
-            .map(|&vr| {
-                let v = variable(vr).expect("checked above");
-                let value = |o: &FootOutputs| match instantaneous(v.key) {
-                    Key::Dynamics(key) => dynamics_output(key, o),
-                    key => output_real(key, &o.contact),
-                };
-                if stepped && is_step_mean(v.key) {
-                    0.0
-                } else {
-                    (value(&ahead) - value(&behind)) / (2.0 * h)
-                }
-            })
-            .collect())
+        let table = unknowns_table();
+        for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
+            *d = match table[vr as usize] {
+                Unknown::Wrench { mean: true, .. } | Unknown::Other { mean: true } if stepped => 0.0,
+                _ => match cache.row(instantaneous(variables()[vr as usize].key)) {
+                    Some(row) => row.iter().zip(&delta).map(|(r, x)| r * x).sum(),
+                    None => 0.0,
+                },
+            };
+        }
+        Ok(())
     }
 }
 

@@ -266,6 +266,18 @@ impl NormalLaw {
             }
         }
     }
+
+    /// ∂/∂δ of [`NormalLaw::potential_energy`]: the elastic force f(δ, 0) (0 for δ ≤ 0, the
+    /// branch taken at onset); the smooth law's (2/5)(f_H + δ ∂f_H/∂δ).
+    pub fn potential_energy_slope(&self, penetration: f64, radius: f64) -> f64 {
+        match *self {
+            NormalLaw::Smooth { stiffness, constant_contact_force, hertz_smoothing, .. } => {
+                let (f, d) = smooth_hertz(stiffness, constant_contact_force, hertz_smoothing, penetration, radius);
+                0.4 * (f + d * penetration)
+            }
+            _ => self.normal_force(penetration, 0.0, radius),
+        }
+    }
 }
 
 /// The smooth law's Hertz part f_H (see [`NormalLaw::Smooth`]) in Simbody's operation order,

@@ -25,6 +25,7 @@ use std::sync::Arc;
 
 use nalgebra::DVector;
 
+use super::derivatives::{self, OutputPartials, PartialsPoint};
 use super::drive::{Drive, DriveSample};
 use super::integrator::{Integrator, State};
 use super::minimal_coordinate::{DrivenHindfoot, MtpState};
@@ -275,6 +276,28 @@ impl FootDynamics {
         self.contact_anchors = self.anchors;
         evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.anchors.clone(), &mut self.contact);
         Ok(())
+    }
+
+    /// The point the analytic output partials at the inputs `sample` are taken at: the sample,
+    /// the held MTP angle and speed, the anchors of a stateful friction law, the model.
+    pub fn partials_point(&self, sample: &DriveSample) -> PartialsPoint {
+        let model = &self.model;
+        let (angle, speed) = match &self.coordinates {
+            Coordinates::Natural(s) => (model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd)),
+            Coordinates::Minimal(s) => (s.angle, s.speed),
+        };
+        PartialsPoint { model: Arc::clone(model), sample: *sample, angle, speed, anchors: model.contact.friction_law.is_stateful().then_some(self.anchors) }
+    }
+
+    /// The outputs re-attached to `sample` (as [`FootDynamics::reattach`] then
+    /// [`FootDynamics::outputs`], the state left as it is) and, into `out`, their partials with
+    /// respect to the drive, analytic (see [`super::derivatives`]); with the point they hold for.
+    pub fn output_partials_into(&self, sample: &DriveSample, out: &mut OutputPartials) -> Result<(PartialsPoint, FootOutputs), DynamicsError> {
+        let mut foot = self.clone();
+        foot.reattach(&super::drive::Extrapolated { start: foot.time(), sample: *sample })?;
+        let point = self.partials_point(sample);
+        derivatives::output_partials_into(&self.model, sample, point.angle, point.speed, point.anchors.as_ref(), out);
+        Ok((point, foot.outputs()))
     }
 
     pub fn snapshot(&self) -> DynamicsSnapshot {

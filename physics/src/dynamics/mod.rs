@@ -14,6 +14,7 @@
 //! - [`minimal_coordinate`]: the same chain in its one free coordinate, the MTP angle (fast);
 //! - [`model`]: the parameters as a multibody system, contact forces, outputs at a state;
 //! - [`minimal_stepping`]: a step in the minimal coordinate;
+//! - [`derivatives`]: the outputs' analytic partials with respect to the drive;
 //! - [`snapshot`]: what the foot saves and restores (serde), and what a restore checks;
 //! - [`foot`]: the forward-dynamics foot: its state and stepping.
 //!
@@ -23,6 +24,7 @@ pub mod body;
 pub mod chain;
 pub mod drive;
 pub mod constraint;
+pub mod derivatives;
 pub mod foot;
 pub mod integrator;
 pub mod minimal_coordinate;
@@ -36,6 +38,7 @@ pub mod torsional_spring;
 
 pub use drive::{unit_quaternion, Drive, DriveSample, Extrapolated, Hermite, Trajectory};
 pub use chain::{ChainGeometry, FootParameters, Formulation, MtpJoint, SegmentInertia};
+pub use derivatives::{OutputPartials, PartialsPoint, DRIVE_COORDINATES};
 pub use foot::FootDynamics;
 pub use snapshot::DynamicsSnapshot;
 pub use model::{Coordinates, FootModel, FootOutputs};
