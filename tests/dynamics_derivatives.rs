@@ -30,11 +30,23 @@ const STEPS: [f64; 5] = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10];
 const FIRST: usize = 134;
 const LAST: usize = 1647;
 
-/// Agreement where the laws are smooth, relative: about 2x the largest measured over the
-/// configurations below, 1.9e-7 (the paper's laws, natural coordinates).
-const RELATIVE: f64 = 1e-4;
+/// Agreement where the laws are smooth, relative (stateless laws): about 2x the largest
+/// measured where the output is clearly smooth, 7.6e-7 (paper laws, natural coordinates;
+/// minimal 7.4e-7, OpenSim laws 4.0e-7, smooth laws 6.9e-7).
+const RELATIVE: f64 = 1.5e-6;
+/// The elastic anchor's: 1.8e-3 measured where the one-sided differences at 1e-6 agree, yet the
+/// shorter steps match (the anchors' stick limit and their trial force near 0, where its
+/// magnitude, the Coulomb term, is a near-cone, shape the friction below 1e-6).
+const RELATIVE_ANCHOR: f64 = 1e-4;
+/// Share of partials at a kink or needing a shorter step, about 2x the measured: stateless
+/// 4.2e-5 (217 of 5.13 million, paper laws), the elastic anchor 3.5 % (64 000 + 115 627).
+const IRREGULAR: f64 = 1e-4;
+const IRREGULAR_ANCHOR: f64 = 0.07;
+/// What the measured agreement takes for smooth: the one-sided differences at the first step
+/// within this share of each other.
+const CLEARLY_SMOOTH: f64 = 1e-5;
 /// The outputs' rounding relative to their size (the natural coordinates' mass-matrix solve),
-/// over the step: about 2x the measured.
+/// over the step.
 const ROUNDING: f64 = 1e-13;
 
 struct Trial {
@@ -56,6 +68,10 @@ fn trial() -> Trial {
 
 struct Configuration {
     name: &'static str,
+    /// The relative agreement asked for (see [`RELATIVE`], [`RELATIVE_ANCHOR`]).
+    relative: f64,
+    /// At most this share of the partials at a kink or needing a shorter step.
+    irregular: f64,
     integers: Vec<(&'static str, i32)>,
     reals: Vec<(&'static str, f64)>,
     preset: &'static str,
@@ -64,6 +80,8 @@ struct Configuration {
 fn configurations() -> Vec<Configuration> {
     let paper = |name, formulation| Configuration {
         name,
+        relative: RELATIVE,
+        irregular: IRREGULAR,
         integers: vec![("dynamics.formulation", formulation), ("contact.normal_law", 1), ("contact.friction_law", 1)],
         reals: vec![("normal.hunt_crossley.stiffness", 4.0e4), ("normal.hunt_crossley.damping", 1.0e3), ("floor.height", 0.0352)],
         preset: "foot-model-paper-9",
@@ -71,14 +89,16 @@ fn configurations() -> Vec<Configuration> {
     vec![
         paper("paper laws, minimal", 1),
         paper("paper laws, natural", 2),
-        Configuration { name: "OpenSim laws, minimal", integers: vec![("dynamics.formulation", 1), ("contact.normal_law", 3), ("contact.friction_law", 3)], reals: vec![("floor.height", 0.0352)], preset: "foot-model-paper-9" },
+        Configuration { name: "OpenSim laws, minimal", relative: RELATIVE, irregular: IRREGULAR, integers: vec![("dynamics.formulation", 1), ("contact.normal_law", 3), ("contact.friction_law", 3)], reals: vec![("floor.height", 0.0352)], preset: "foot-model-paper-9" },
         Configuration {
             name: "smooth laws, natural",
+            relative: RELATIVE,
+            irregular: IRREGULAR,
             integers: vec![("dynamics.formulation", 2), ("contact.normal_law", 4), ("contact.friction_law", 5)],
             reals: vec![("normal.smooth.stiffness", 1e6), ("normal.smooth.dissipation", 2.0), ("floor.height", 0.0352)],
             preset: "foot-model-paper-9",
         },
-        Configuration { name: "elastic anchor, minimal", integers: vec![("dynamics.formulation", 1), ("contact.normal_law", 1), ("contact.friction_law", 4)], reals: vec![("normal.hunt_crossley.stiffness", 4.0e4), ("normal.hunt_crossley.damping", 1.0e3), ("floor.height", 0.0352)], preset: "foot-model-paper-9" },
+        Configuration { name: "elastic anchor, minimal", relative: RELATIVE_ANCHOR, irregular: IRREGULAR_ANCHOR, integers: vec![("dynamics.formulation", 1), ("contact.normal_law", 1), ("contact.friction_law", 4)], reals: vec![("normal.hunt_crossley.stiffness", 4.0e4), ("normal.hunt_crossley.damping", 1.0e3), ("floor.height", 0.0352)], preset: "foot-model-paper-9" },
     ]
 }
 
@@ -86,7 +106,8 @@ fn configurations() -> Vec<Configuration> {
 #[derive(Debug, Default)]
 struct Agreement {
     checked: usize,
-    /// Largest |analytic − central| / (1 + |central|) where the one-sided differences agree.
+    /// Largest |analytic − central| / (1 + |central|) at the first step where the output is
+    /// clearly smooth there (|forward − backward| ≤ [`CLEARLY_SMOOTH`] (1 + |central|)).
     relative: f64,
     /// Partials at a kink (one-sided agreement), and those that needed a shorter step.
     kinks: usize,
@@ -149,15 +170,16 @@ fn check(c: &Configuration, trial: &Trial) -> Agreement {
                     let (forward, backward) = ((plus[o] - base[o]) / (up - x[j]), (base[o] - minus[o]) / (x[j] - down));
                     let central = 0.5 * (forward + backward);
                     let a = column[o];
-                    let tol = RELATIVE * (1.0 + central.abs()) + ROUNDING * base[o].abs() / h;
+                    let (scale, rounding) = (1.0 + central.abs(), ROUNDING * base[o].abs() / h);
+                    let tol = c.relative * scale + rounding;
                     let smooth = (forward - backward).abs() <= tol;
-                    if attempt == 0 && smooth {
-                        found.relative = found.relative.max((a - central).abs() / (1.0 + central.abs()));
-                    }
                     let central_ok = (a - central).abs() <= tol;
                     let (last_forward, last_backward) = std::mem::replace(&mut previous[o], (forward, backward));
                     let limits = [forward, backward, (10.0 * forward - last_forward) / 9.0, (10.0 * backward - last_backward) / 9.0];
                     let ok = central_ok || (!smooth && limits.iter().any(|l| (a - l).abs() <= tol));
+                    if attempt == 0 && (forward - backward).abs() <= CLEARLY_SMOOTH * scale {
+                        found.relative = found.relative.max((a - central).abs() / scale);
+                    }
                     if ok && !central_ok && attempt == 0 {
                         found.kinks += 1;
                     }
@@ -193,6 +215,52 @@ fn the_analytic_derivatives_match_central_differences_on_every_sample() {
         let found = check(&c, &trial);
         println!("{}: {found:?}", c.name);
         // A kink within the step is rare: the one-sided rule is not what passes the test.
-        // assert!(found.kinks + found.refined < found.checked / 1000, "{}: {found:?}", c.name);
+        // A kink within the step is rare (the elastic anchor's stick limit less so): the
+        // one-sided rule and the shorter steps are not what passes the test.
+        assert!(((found.kinks + found.refined) as f64) < c.irregular * found.checked as f64, "{}: {found:?}", c.name);
     }
+}
+
+/// At contact onset (δ = 0 to rounding, the linear spring: its slope jumps from 0 to k there)
+/// the derivative is that of the branch the point is on: 0 out of contact, the contact's slope
+/// in it; the one-sided differences show the kink.
+#[test]
+fn at_contact_onset_the_derivative_is_the_branch_taken() {
+    let trial = trial();
+    let c = Configuration {
+        name: "linear spring",
+        relative: RELATIVE,
+        irregular: IRREGULAR,
+        integers: vec![("dynamics.formulation", 1), ("contact.normal_law", 2), ("contact.friction_law", 1)],
+        reals: vec![("floor.height", 0.0352)],
+        preset: "foot-model-paper-9",
+    };
+    let drive: Vec<u32> = variables().iter().filter(|v| v.causality == Causality::Input && matches!(v.key, Key::Dynamics(_))).map(|v| v.value_reference).collect();
+    let mut e = engine(&c, &trial, &drive);
+    let k = 600;
+    let mut x = trial.inputs[k];
+    e.set_reals(&drive, &x).unwrap();
+    let (penetrations, forces): (Vec<u32>, Vec<u32>) = (1..=9).map(|n| (vr(&format!("sphere[{n}].penetration")), vr(&format!("sphere[{n}].normal_force")))).unzip();
+    let deepest = (0..9).max_by(|&a, &b| e.get_real(penetrations[a]).unwrap().total_cmp(&e.get_real(penetrations[b]).unwrap())).unwrap();
+    let depth = e.get_real(penetrations[deepest]).unwrap();
+    assert!(depth > 1e-3, "the test needs a sphere in contact: {depth}");
+    // Lift the knee until that sphere just touches (δ = 0 to rounding, either sign).
+    let knee_y = drive[1];
+    x[1] += depth;
+    e.set_reals(&drive, &x).unwrap();
+    let at = e.get_real(penetrations[deepest]).unwrap();
+    assert!(at.abs() < 1e-15, "{at}");
+    let mut d = [0.0];
+    e.directional_derivative(&[forces[deepest]], &[knee_y], &[1.0], &mut d).unwrap();
+    let h = 1e-7;
+    let mut at_y = |y: f64| {
+        e.set_reals(&[knee_y], &[y]).unwrap();
+        e.get_real(forces[deepest]).unwrap()
+    };
+    let (base, up, down) = (at_y(x[1]), at_y(x[1] + h), at_y(x[1] - h));
+    let (forward, backward) = ((up - base) / h, (base - down) / h);
+    // Lifting the knee takes the sphere out of contact; lowering it presses it in at k δ.
+    assert!(forward.abs() < 1e-3 && backward < -1e3, "forward {forward}, backward {backward}");
+    let expected = if at > 0.0 { backward } else { 0.0 };
+    assert!((d[0] - expected).abs() <= 1e-6 * (1.0 + expected.abs()), "δ = {at:e}: analytic {}, the branch's {expected}", d[0]);
 }
