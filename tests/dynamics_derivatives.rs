@@ -10,11 +10,12 @@
 //! not, see [`STEPS`]) to [`RELATIVE`] × (1 + |central|) plus the outputs' rounding over the step; where the
 //! forward and backward differences disagree (a kink within the step: contact onset, the clamp,
 //! the friction transition, the anchor's stick limit) it must equal one of them, the derivative
-//! of the branch the point lies on. The contact-mode inputs give exactly 0 here.
+//! of the branch the point lies on. The contact-mode inputs give exactly 0 here, and so does
+//! every pair the model description does not declare a dependency.
 //!
 //! `cargo test --release --test dynamics_derivatives -- --nocapture` prints the agreement.
 use footcontact::engine::Engine;
-use model_description::{value_reference, variables, Causality, Key, VariableType};
+use model_description::{output_depends_on_input, value_reference, variables, Causality, Key, VariableType};
 
 fn vr(name: &str) -> u32 {
     value_reference(name).unwrap_or_else(|| panic!("no variable {name}"))
@@ -34,9 +35,13 @@ const LAST: usize = 1647;
 /// measured where the output is clearly smooth, 7.6e-7 (paper laws, natural coordinates;
 /// minimal 7.4e-7, OpenSim laws 4.0e-7, smooth laws 6.9e-7).
 const RELATIVE: f64 = 1.5e-6;
-/// The elastic anchor's: 1.8e-3 measured where the one-sided differences at 1e-6 agree, yet the
-/// shorter steps match (the anchors' stick limit and their trial force near 0, where its
-/// magnitude, the Coulomb term, is a near-cone, shape the friction below 1e-6).
+/// The elastic anchor's. Its friction curves sharply: where a sphere's trial force is small its
+/// direction turns within ~1e-8 m, and the central differences' own error is what shows: 1.8e-3
+/// at the first step where the one-sided differences agree (grf.force.z / knee.position.z at
+/// t = 0.5195 s: analytic −7.670732e5, central −7.65669e5 at 1e-6, −7.670733e5 at 1e-7, the
+/// one-sided differences converging on the analytic down to 1e-11). 1.5e-6 fails at 1e-10
+/// on such a point (free moment at t = 0.3605 s, 1.8e-5): the asked agreement, 1e-4, is the
+/// central differences' reach there, not the partials'.
 const RELATIVE_ANCHOR: f64 = 1e-4;
 /// Share of partials at a kink or needing a shorter step, about 2x the measured: stateless
 /// 4.2e-5 (217 of 5.13 million, paper laws), the elastic anchor 3.5 % (64 000 + 115 627).
@@ -154,6 +159,10 @@ fn check(c: &Configuration, trial: &Trial) -> Agreement {
         }
         for (j, &input) in drive.iter().enumerate() {
             e.directional_derivative(&outputs, &[input], &[1.0], &mut column).unwrap();
+            for (&o, &d) in outputs.iter().zip(&column) {
+                let (ko, ki) = (variables()[o as usize].key, variables()[input as usize].key);
+                assert!(d == 0.0 || output_depends_on_input(ko, ki), "{}: d {} / d {} = {d} but not declared", c.name, name(o), name(input));
+            }
             let mut pending: Vec<usize> = (0..outputs.len()).collect();
             // The last step's one-sided differences: with this step's, extrapolated to h → 0
             // (their error is first order in h where the output curves sharply on one side).
@@ -264,3 +273,4 @@ fn at_contact_onset_the_derivative_is_the_branch_taken() {
     let expected = if at > 0.0 { backward } else { 0.0 };
     assert!((d[0] - expected).abs() <= 1e-6 * (1.0 + expected.abs()), "δ = {at:e}: analytic {}, the branch's {expected}", d[0]);
 }
+

@@ -277,8 +277,12 @@ pub fn input_segment(key: Key) -> Option<Segment> {
 /// over both modes (`mode` is a parameter): in the contact mode the contact outputs follow the
 /// segment inputs (a segment's wrench its own segment's, the rest both); in the dynamics mode
 /// they and the chain's outputs follow the driving inputs, except the MTP state (angle, speed,
-/// and the spring-damper's moment and energy, which the re-attached chain keeps) and what
-/// accumulates over steps (dissipated energies, step count). Step-averaged outputs are constant
+/// and the spring-damper's moment and energy, which the re-attached chain keeps), what
+/// accumulates over steps (dissipated energies, step count) and the constraint residual (0 at
+/// every re-attached point); the chain's pose and contact energy follow the pose inputs alone,
+/// its orientations not the knee position, its velocities and kinetic energy not the knee
+/// position, its angular velocities the shank's orientation and angular velocity and the ankle
+/// speed (the toes' also the ankle angle, which turns the MTP axis). Step-averaged outputs are constant
 /// between communication points but read the current values before the first step, so they
 /// follow their instantaneous counterparts.
 pub fn output_depends_on_input(output: Key, input: Key) -> bool {
@@ -297,9 +301,26 @@ pub fn output_depends_on_input(output: Key, input: Key) -> bool {
             | DynamicsKey::MtpDissipated
             | DynamicsKey::Steps,
         ) => false,
+        // Re-attached by construction: the joints hold whatever the inputs.
+        Key::Dynamics(DynamicsKey::ConstraintResidual) => false,
+        Key::Dynamics(DynamicsKey::ComputedPosition(..) | DynamicsKey::ContactEnergy) => pose_input(input),
+        Key::Dynamics(DynamicsKey::ComputedOrientation(..)) => pose_input(input) && !matches!(input, Key::Dynamics(DynamicsKey::KneePosition(_))),
+        // The ankle's and MTP axes turn with the shank (and the MTP axis with the ankle angle).
+        Key::Dynamics(DynamicsKey::ComputedVelocity(..) | DynamicsKey::KineticEnergy) => drive && !matches!(input, Key::Dynamics(DynamicsKey::KneePosition(_))),
+        Key::Dynamics(DynamicsKey::ComputedAngularVelocity(s, _)) => match input {
+            Key::Dynamics(DynamicsKey::ShankOrientation(_) | DynamicsKey::ShankAngularVelocity(_) | DynamicsKey::AnkleSpeed) => true,
+            Key::Dynamics(DynamicsKey::AnkleAngle) => s == Segment::Toes,
+            _ => false,
+        },
         Key::Dynamics(_) => drive,
         _ => drive || input_segment(input).is_some(),
     }
+}
+
+/// Whether `input` is one of the dynamics mode's pose inputs (knee position, shank orientation,
+/// ankle angle): what the chain's pose follows.
+fn pose_input(input: Key) -> bool {
+    matches!(input, Key::Dynamics(DynamicsKey::KneePosition(_) | DynamicsKey::ShankOrientation(_) | DynamicsKey::AnkleAngle))
 }
 
 /// Whether parameter `parameter` can change the outputs at initialization (the Knowns of

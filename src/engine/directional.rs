@@ -495,15 +495,18 @@ mod tests {
                 e.directional_derivative(&unknowns, &[input.value_reference], &[1.0], &mut column).unwrap();
                 for (o, d) in outputs.iter().zip(&column) {
                     if !output_depends_on_input(o.key, input.key) {
-                        // The natural coordinates recompute the MTP angle from the re-attached
-                        // bodies: rounding (~1e-16 / 2e-6) is all that may show.
-                        assert!(d.abs() < 1e-9, "formulation {formulation}: d {} / d {} = {d} but not declared", o.name, input.name);
+                        assert_eq!(*d, 0.0, "formulation {formulation}: d {} / d {} = {d} but not declared", o.name, input.name);
                     }
                 }
             }
             let mut d = [0.0];
             e.directional_derivative(&[vr("grf.force.y")], &[vr("knee.position.y")], &[1.0], &mut d).unwrap();
             assert!(d[0] < -1e3, "the hindfoot presses into the floor as the knee comes down: {}", d[0]);
+            // The refined dependencies are not empty claims: each declared pair below moves.
+            for (output, input) in [("dynamics.hindfoot.position.x", "knee.position.x"), ("dynamics.toes.orientation.w", "ankle.angle"), ("dynamics.toes.velocity.x", "knee.velocity.x"), ("dynamics.toes.angular_velocity.x", "ankle.angle"), ("energy.kinetic", "shank.angular_velocity.z"), ("knee.moment.z", "knee.position.y")] {
+                e.directional_derivative(&[vr(output)], &[vr(input)], &[1.0], &mut d).unwrap();
+                assert!(d[0] != 0.0, "formulation {formulation}: d {output} / d {input} = 0");
+            }
         }
     }
 
