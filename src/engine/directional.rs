@@ -20,7 +20,8 @@
 //! [`FootDynamics::output_partials_into`](crate::dynamics::FootDynamics::output_partials_into)
 //! (kinematics, contact, the toes' equation, knee load, energies; both formulations), computed
 //! once per point and reused while inputs, slopes, parameters and state stay the same; the shank
-//! orientation's columns through the normalisation as above. The MTP state, spring energy and
+//! orientation's columns through the normalisation as above. A call takes the seed to the
+//! segments' kinematics once, then each contact output is a row of the contact's partials. The MTP state, spring energy and
 //! dissipated totals are held (0), and so is the constraint residual (0 by construction).
 use std::sync::OnceLock;
 
@@ -29,7 +30,7 @@ use nalgebra::{Matrix3, SMatrix};
 use model_description::{variables, Causality, DynamicsKey, Key, Segment, VariableType};
 
 use crate::contact::jacobian::{FootJacobian, Row12};
-use crate::contact::{ContactState, FootKinematics, Quaternion};
+use crate::contact::{ContactState, FootKinematics};
 use crate::dynamics::derivatives::DriveRow;
 use crate::dynamics::{OutputPartials, PartialsPoint, DRIVE_COORDINATES};
 
@@ -256,39 +257,39 @@ impl JacobianCache {
 pub struct DynamicsJacobianCache {
     point: PartialsPoint,
     partials: OutputPartials,
-    /// The re-attached hindfoot's and toes' orientations (their quaternion outputs' partials).
-    orientations: [Quaternion; 2],
 }
 
 impl DynamicsJacobianCache {
-    /// The row of output `key` over the drive coordinates; None: derivative 0.
-    fn row(&self, key: Key) -> Option<DriveRow> {
+    /// The derivative of output `key` along `delta` (the drive coordinates), with `moved` the
+    /// segments' 24 kinematic coordinates along it (the partials' `kinematics` times `delta`).
+    fn derivative(&self, key: Key, delta: &[f64; DRIVE_COORDINATES], moved: &[f64; 24]) -> f64 {
         let p = &self.partials;
         let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
-        let kinematic = |k: usize| p.kinematics.row(k).into_owned();
-        Some(match key {
-            Key::Dynamics(DynamicsKey::ComputedPosition(s, a)) => kinematic(offset(s) + a.index()),
-            Key::Dynamics(DynamicsKey::ComputedVelocity(s, a)) => kinematic(offset(s) + 6 + a.index()),
-            Key::Dynamics(DynamicsKey::ComputedAngularVelocity(s, a)) => kinematic(offset(s) + 9 + a.index()),
+        let along = |row: &DriveRow| row.iter().zip(delta).map(|(r, d)| r * d).sum::<f64>();
+        match key {
+            Key::Dynamics(DynamicsKey::ComputedPosition(s, a)) => moved[offset(s) + a.index()],
+            Key::Dynamics(DynamicsKey::ComputedVelocity(s, a)) => moved[offset(s) + 6 + a.index()],
+            Key::Dynamics(DynamicsKey::ComputedAngularVelocity(s, a)) => moved[offset(s) + 9 + a.index()],
             Key::Dynamics(DynamicsKey::ComputedOrientation(s, part)) => {
                 // exp(δθ) q ≈ (1, δθ/2) q: δw = −½ u·δθ, δu = ½ (w δθ + δθ × u).
-                let q = self.orientations[usize::from(s == Segment::Toes)];
+                let q = p.orientations[usize::from(s == Segment::Toes)];
                 let (w, u) = (q.w, q.imag());
-                let rotation = p.kinematics.fixed_view::<3, DRIVE_COORDINATES>(offset(s) + 3, 0);
+                let k = offset(s) + 3;
+                let turn = nalgebra::Vector3::new(moved[k], moved[k + 1], moved[k + 2]);
                 match part.index() {
-                    0 => -0.5 * u.transpose() * rotation,
-                    i => 0.5 * (rotation.row(i - 1) * w - (u.cross_matrix() * rotation).row(i - 1)),
+                    0 => -0.5 * u.dot(&turn),
+                    i => 0.5 * (w * turn + turn.cross(&u))[i - 1],
                 }
             }
-            Key::Dynamics(DynamicsKey::KneeForce(a)) => p.knee_force.row(a.index()).into_owned(),
-            Key::Dynamics(DynamicsKey::KneeMoment(a)) => p.knee_moment.row(a.index()).into_owned(),
-            Key::Dynamics(DynamicsKey::KineticEnergy) => p.kinetic_energy,
-            Key::Dynamics(DynamicsKey::ContactEnergy) => p.contact_energy,
+            Key::Dynamics(DynamicsKey::KneeForce(a)) => along(&p.knee_force.row(a.index()).into_owned()),
+            Key::Dynamics(DynamicsKey::KneeMoment(a)) => along(&p.knee_moment.row(a.index()).into_owned()),
+            Key::Dynamics(DynamicsKey::KineticEnergy) => along(&p.kinetic_energy),
+            Key::Dynamics(DynamicsKey::ContactEnergy) => along(&p.contact_energy),
             // The MTP state, spring energy and dissipated totals are the held state; the
             // constraint residual is 0 at every re-attached point.
-            Key::Dynamics(_) => return None,
-            contact => p.over_drive(&contact_row(&p.contact, contact)?),
-        })
+            Key::Dynamics(_) => 0.0,
+            contact => contact_row(&p.contact, contact).map_or(0.0, |row| row.iter().zip(moved).map(|(r, m)| r * m).sum()),
+        }
     }
 }
 
@@ -435,29 +436,25 @@ impl Engine {
         let foot = &self.dynamics.as_ref().expect("dynamics mode").foot;
         let point = foot.partials_point(&sample);
         if !self.dynamics_jacobian.as_ref().is_some_and(|c| c.point == point) {
-            let mut cache = self.dynamics_jacobian.take().unwrap_or_else(|| Box::new(DynamicsJacobianCache { point: point.clone(), partials: OutputPartials::default(), orientations: [Quaternion::identity(); 2] }));
-            let (point, outputs) = foot.output_partials_into(&sample, &mut cache.partials).map_err(|e| EngineError::new(format!("mode = dynamics: {}", e.message)))?;
-            self.check_dynamics_finite(&outputs)?;
-            cache.point = point;
-            cache.orientations = [outputs.hindfoot.orientation, outputs.toes.orientation];
+            let mut cache = self.dynamics_jacobian.take().unwrap_or_else(|| Box::new(DynamicsJacobianCache { point, partials: OutputPartials::default() }));
+            cache.point = foot.output_partials_into(&sample, &mut cache.partials);
             self.dynamics_jacobian = Some(cache);
         }
         let cache = self.dynamics_jacobian.as_ref().expect("computed above");
-        // The seed in the drive coordinates: the orientation's through its normalisation.
+        // The seed in the drive coordinates (the orientation's through its normalisation), and
+        // the segments' kinematics along it.
         let rotation = quaternion_map([values[6], values[7], values[8], values[9]]) * nalgebra::Vector4::new(direction[6], direction[7], direction[8], direction[9]);
         let mut delta = [0.0; DRIVE_COORDINATES];
         delta[..6].copy_from_slice(&direction[..6]);
         delta[6..9].copy_from_slice(rotation.as_slice());
         delta[9..].copy_from_slice(&direction[10..]);
+        let moved: [f64; 24] = (cache.partials.kinematics * nalgebra::SVector::<f64, DRIVE_COORDINATES>::from(delta)).into();
         let stepped = self.step_mean.is_some();
         let table = unknowns_table();
         for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
             *d = match table[vr as usize] {
                 Unknown::Wrench { mean: true, .. } | Unknown::Other { mean: true } if stepped => 0.0,
-                _ => match cache.row(instantaneous(variables()[vr as usize].key)) {
-                    Some(row) => row.iter().zip(&delta).map(|(r, x)| r * x).sum(),
-                    None => 0.0,
-                },
+                _ => cache.derivative(instantaneous(variables()[vr as usize].key), &delta, &moved),
             };
         }
         Ok(())

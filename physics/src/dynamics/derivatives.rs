@@ -35,7 +35,8 @@ use nalgebra::{Matrix3, SMatrix};
 use super::chain::{RigidMotion, SegmentInertia};
 use super::drive::DriveSample;
 use super::model::FootModel;
-use crate::contact::{ContactResult, ContactState, FootJacobian, FootKinematics, Vec3};
+use super::chain::Formulation;
+use crate::contact::{ContactResult, ContactState, FootJacobian, FootKinematics, Quaternion, Vec3};
 
 /// Coordinates of the drive sample the partials are taken in (see the module documentation).
 pub const DRIVE_COORDINATES: usize = 14;
@@ -85,6 +86,9 @@ pub struct OutputPartials {
     pub contact_energy: DriveRow,
     /// θ̈ of the toes' equation.
     pub mtp_acceleration: DriveRow,
+    /// The hindfoot's and toes' orientations as the formulation reports them (a quaternion
+    /// output's partials follow its sign: δq = ½ (0, δθ) q).
+    pub orientations: [Quaternion; 2],
 }
 
 impl Default for OutputPartials {
@@ -97,6 +101,7 @@ impl Default for OutputPartials {
             kinetic_energy: DriveRow::zeros(),
             contact_energy: DriveRow::zeros(),
             mtp_acceleration: DriveRow::zeros(),
+            orientations: [Quaternion::identity(); 2],
         }
     }
 }
@@ -217,6 +222,7 @@ pub fn output_partials_into(model: &FootModel, sample: &DriveSample, angle: f64,
     let (axis, d_axis) = hindfoot.vector(&g.mtp_axis_in_hindfoot);
     let mtp = hindfoot.point(&g.mtp_in_hindfoot);
     let toes = eq.toes_kinematics(&frame, angle, speed);
+    let rotation_t = toes.orientation.to_rotation_matrix().into_inner();
     let omega_h = frame.motion.omega;
     let d_omega_t = hindfoot.omega + d_axis * speed;
     let alpha_0 = eq.toes_angular_acceleration(&frame, speed, 0.0);
@@ -228,6 +234,13 @@ pub fn output_partials_into(model: &FootModel, sample: &DriveSample, angle: f64,
             k.fixed_view_mut::<3, DRIVE_COORDINATES>(offset + 3 * block, 0).copy_from(d);
         }
     }
+
+    out.orientations = match p.formulation {
+        Formulation::Minimal => [frame.hindfoot.orientation, toes.orientation],
+        // From the bodies' rotation matrices (`Body::kinematics`), which pick their own sign.
+        Formulation::Natural => [frame.motion.rotation, rotation_t]
+            .map(|r| Quaternion::new_normalize(Quaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(r)).into_inner())),
+    };
 
     // The contact and its partials.
     let kinematics = FootKinematics { hindfoot: frame.hindfoot, toes };
@@ -247,7 +260,6 @@ pub fn output_partials_into(model: &FootModel, sample: &DriveSample, angle: f64,
     let (d_force_t, d_moment_t) = wrench(&out.contact.toes, &k_toes);
 
     // θ̈ = Q / I_m: the toes' balance about M projected on the MTP axis.
-    let rotation_t = toes.orientation.to_rotation_matrix().into_inner();
     let r_c = rotation_t * p.toes.com;
     let d_r_c = -skew(&r_c) * hindfoot.rotation;
     let inertia = rotation_t * p.toes.inertia * rotation_t.transpose();

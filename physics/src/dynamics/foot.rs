@@ -289,15 +289,13 @@ impl FootDynamics {
         PartialsPoint { model: Arc::clone(model), sample: *sample, angle, speed, anchors: model.contact.friction_law.is_stateful().then_some(self.anchors) }
     }
 
-    /// The outputs re-attached to `sample` (as [`FootDynamics::reattach`] then
-    /// [`FootDynamics::outputs`], the state left as it is) and, into `out`, their partials with
-    /// respect to the drive, analytic (see [`super::derivatives`]); with the point they hold for.
-    pub fn output_partials_into(&self, sample: &DriveSample, out: &mut OutputPartials) -> Result<(PartialsPoint, FootOutputs), DynamicsError> {
-        let mut foot = self.clone();
-        foot.reattach(&super::drive::Extrapolated { start: foot.time(), sample: *sample })?;
+    /// The partials of the outputs re-attached to `sample` (as [`FootDynamics::reattach`] then
+    /// [`FootDynamics::outputs`] give them) with respect to the drive, analytic (see
+    /// [`super::derivatives`]), into `out`; the point they hold for.
+    pub fn output_partials_into(&self, sample: &DriveSample, out: &mut OutputPartials) -> PartialsPoint {
         let point = self.partials_point(sample);
         derivatives::output_partials_into(&self.model, sample, point.angle, point.speed, point.anchors.as_ref(), out);
-        Ok((point, foot.outputs()))
+        point
     }
 
     pub fn snapshot(&self) -> DynamicsSnapshot {
