@@ -103,7 +103,7 @@ fn central_difference_column(foot: &FootDynamics, x: &[f64; 15], input: usize) -
 /// New: the analytic partials of every output over the 15 drive inputs.
 #[inline(never)]
 fn analytic_partials(foot: &FootDynamics, sample: &DriveSample, out: &mut OutputPartials) {
-    black_box(foot.output_partials_into(sample, out).expect("partials"));
+    black_box(foot.output_partials_into(sample, out));
 }
 
 fn vr(name: &str) -> u32 {
