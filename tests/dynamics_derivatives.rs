@@ -274,3 +274,43 @@ fn at_contact_onset_the_derivative_is_the_branch_taken() {
     assert!((d[0] - expected).abs() <= 1e-6 * (1.0 + expected.abs()), "δ = {at:e}: analytic {}, the branch's {expected}", d[0]);
 }
 
+
+/// At the friction transition (slip speed = v_t0 to rounding; Coulomb + viscous: the Coulomb
+/// term's slope in the slip speed drops from μ f_n / v_t0 to 0 there) the derivative is one
+/// branch's: the ramp's below v_t0, the saturated term's from v_t0 on.
+#[test]
+fn at_the_friction_transition_the_derivative_is_a_branch() {
+    let trial = trial();
+    let c = configurations().into_iter().next().expect("paper laws, minimal");
+    let drive: Vec<u32> = variables().iter().filter(|v| v.causality == Causality::Input && matches!(v.key, Key::Dynamics(_))).map(|v| v.value_reference).collect();
+    let mut e = engine(&c, &trial, &drive);
+    let k = 600;
+    for s in FIRST..k {
+        e.set_reals(&drive, &trial.inputs[s]).unwrap();
+        e.do_step(trial.time[s], trial.time[s + 1] - trial.time[s]).unwrap();
+    }
+    e.set_reals(&drive, &trial.inputs[k]).unwrap();
+    // Every sphere below a transition of 10 m/s: the Coulomb term is μ f_n v / v_t0.
+    let (transition, mu) = (vr("friction.coulomb_viscous.transition_velocity"), 0.8);
+    e.set_reals(&[transition, vr("friction.coulomb_viscous.coulomb")], &[10.0, mu]).unwrap();
+    let term = |n: usize| vr(&format!("sphere[{n}].friction_term.coulomb"));
+    let loaded = (1..=9).max_by(|&a, &b| e.get_real(vr(&format!("sphere[{a}].normal_force"))).unwrap().total_cmp(&e.get_real(vr(&format!("sphere[{b}].normal_force"))).unwrap())).unwrap();
+    let f_n = e.get_real(vr(&format!("sphere[{loaded}].normal_force"))).unwrap();
+    let speed = e.get_real(term(loaded)).unwrap() * 10.0 / (mu * f_n);
+    assert!(f_n > 10.0 && speed > 1e-3, "the test needs a loaded, slipping sphere: f_n {f_n}, slip {speed}");
+    e.set_reals(&[transition], &[speed]).unwrap();
+    let knee_vx = drive[3];
+    let mut d = [0.0];
+    e.directional_derivative(&[term(loaded)], &[knee_vx], &[1.0], &mut d).unwrap();
+    let (x, h) = (trial.inputs[k][3], 1e-7);
+    let mut at = |v: f64| {
+        e.set_reals(&[knee_vx], &[v]).unwrap();
+        e.get_real(term(loaded)).unwrap()
+    };
+    let (base, up, down) = (at(x), at(x + h), at(x - h));
+    let (forward, backward) = ((up - base) / h, (base - down) / h);
+    assert!((forward - backward).abs() > 0.1 * forward.abs().max(backward.abs()), "no kink: forward {forward}, backward {backward}");
+    let branch = |one_sided: f64| (d[0] - one_sided).abs() <= 1e-5 * (1.0 + one_sided.abs());
+    assert!(branch(forward) || branch(backward), "analytic {}, forward {forward}, backward {backward}", d[0]);
+    println!("slip {speed} m/s = v_t0: analytic {:e} (forward {forward:e}, backward {backward:e})", d[0]);
+}
