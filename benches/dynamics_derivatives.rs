@@ -1,7 +1,7 @@
 //! Speed of the dynamics mode's directional derivatives, old (central differences of the
 //! re-attached outputs, as the engine answered before: two re-attachments per call) and new
 //! (the analytic partials, computed once per point), side by side, at a mid-stance point of the
-//! bundled trial (t = 0.4995 s, the toes loaded) with the foot-model paper's model, both
+//! bundled trial (t = 0.5665 s of the first stance) with the foot-model paper's model, both
 //! formulations. Library: one column by central differences (what one call cost), all 15
 //! columns by central differences, the analytic partials of every output over all 15 columns.
 //! Through the FMU's fmi2 functions: one fmi2GetDirectionalDerivative of 12 outputs at a new
