@@ -15,30 +15,33 @@
 //! first step they read the current values, and take their derivatives); the dynamics mode's
 //! outputs read 0 in this mode: derivative 0.
 //!
-//! **Dynamics mode**: the outputs depend on the driving inputs through the re-attached chain;
-//! there the derivative is the central difference of the outputs along the seed (±1e-6 in its
-//! largest component), not analytic.
+//! **Dynamics mode**: the outputs depend on the driving inputs through the re-attached chain
+//! (the toes' MTP state and the friction anchors held): analytic, from
+//! [`FootDynamics::output_partials_into`](crate::dynamics::FootDynamics::output_partials_into)
+//! (kinematics, contact, the toes' equation, knee load, energies; both formulations), computed
+//! once per point and reused while inputs, slopes, parameters and state stay the same; the shank
+//! orientation's columns through the normalisation as above. A call takes the seed to the
+//! segments' kinematics once, then each contact output is a row of the contact's partials. The MTP state, spring energy and
+//! dissipated totals are held (0), and so is the constraint residual (0 by construction).
 use std::sync::OnceLock;
 
 use nalgebra::{Matrix3, SMatrix};
 
-use model_description::{variables, Causality, Key, Segment, VariableType};
+use model_description::{variables, Causality, DynamicsKey, Key, Segment, VariableType};
 
 use crate::contact::jacobian::{FootJacobian, Row12};
 use crate::contact::{ContactState, FootKinematics};
-use crate::dynamics::FootOutputs;
+use crate::dynamics::derivatives::DriveRow;
+use crate::dynamics::{OutputPartials, PartialsPoint, DRIVE_COORDINATES};
 
 use super::cosimulation::{input_index, inputs, Engine, INPUT_COUNT};
-use super::dynamics_mode::{drive_sample, output_real as dynamics_output, DRIVE_INPUTS};
-use super::outputs::{is_step_mean, output_real};
+use super::dynamics_mode::{drive_sample, DRIVE_INPUTS};
+use super::outputs::is_step_mean;
 use super::variables::variable;
 use super::EngineError;
 
 /// Inputs of the contact mode: 13 per segment.
 const CONTACT_INPUTS: usize = 26;
-
-/// Half-width of the dynamics mode's central difference, in the seed's largest component.
-pub const DYNAMICS_DIFFERENCE_STEP: f64 = 1e-6;
 
 /// The contact partials and the point they hold for: the evaluation of the result (a new one
 /// for every change of inputs or parameters through the setters), the inputs (a step moves them
@@ -165,55 +168,58 @@ fn quaternion_map(q: [f64; 4]) -> SMatrix<f64, 3, 4> {
     g * (2.0 / norm)
 }
 
-impl JacobianCache {
-    /// The row of output `key` over the 24 segment coordinates; None: derivative 0. (Copied
-    /// element by element: nalgebra's `into_owned` of a view goes through an iterator.)
-    fn row(&self, key: Key) -> Option<[f64; 24]> {
-        let j = &self.jacobian;
-        let mut out = [0.0; 24];
-        let mut from = |m: &dyn Fn(usize) -> f64, offset: usize, count: usize| {
-            for c in 0..count {
-                out[offset + c] = m(c);
-            }
-        };
-        let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
-        let segment_block = |s: Segment| if s == Segment::Hindfoot { &j.hindfoot } else { &j.toes };
-        match key {
-            Key::GrfForce(a) => from(&|c| j.grf_force[(a.index(), c)], 0, 24),
-            Key::GrfMoment(a) => from(&|c| j.grf_moment[(a.index(), c)], 0, 24),
-            Key::GrfCop(a) => from(&|c| j.cop[(a.index(), c)], 0, 24),
-            Key::GrfFreeMoment => from(&|c| j.free_moment[c], 0, 24),
-            Key::SegmentForce(s, a) => from(&|c| segment_block(s)[(a.index(), c)], offset(s), 12),
-            Key::SegmentMoment(s, a) => from(&|c| segment_block(s)[(3 + a.index(), c)], offset(s), 12),
-            Key::SpherePenetration(i)
-            | Key::SpherePenetrationRate(i)
-            | Key::SphereNormalForce(i)
-            | Key::SphereFriction(i, _)
-            | Key::SphereFrictionCoulomb(i)
-            | Key::SphereFrictionStribeck(i)
-            | Key::SphereFrictionViscous(i) => {
-                if i >= j.sphere_count {
-                    return None;
-                }
-                let s = &j.spheres[i];
-                let row: &Row12 = match key {
-                    Key::SpherePenetration(_) => &s.penetration,
-                    Key::SpherePenetrationRate(_) => &s.penetration_rate,
-                    Key::SphereNormalForce(_) => &s.normal_force,
-                    Key::SphereFrictionCoulomb(_) => &s.terms[0],
-                    Key::SphereFrictionStribeck(_) => &s.terms[1],
-                    Key::SphereFrictionViscous(_) => &s.terms[2],
-                    Key::SphereFriction(_, a) => {
-                        from(&|c| s.friction[(a.index(), c)], offset(j.segments[i]), 12);
-                        return Some(out);
-                    }
-                    _ => return None,
-                };
-                from(&|c| row[c], offset(j.segments[i]), 12);
-            }
-            _ => return None,
+/// The row of contact output `key` over the 24 segment coordinates; None: derivative 0. (Copied
+/// element by element: nalgebra's `into_owned` of a view goes through an iterator.)
+fn contact_row(j: &FootJacobian, key: Key) -> Option<[f64; 24]> {
+    let mut out = [0.0; 24];
+    let mut from = |m: &dyn Fn(usize) -> f64, offset: usize, count: usize| {
+        for c in 0..count {
+            out[offset + c] = m(c);
         }
-        Some(out)
+    };
+    let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
+    let segment_block = |s: Segment| if s == Segment::Hindfoot { &j.hindfoot } else { &j.toes };
+    match key {
+        Key::GrfForce(a) => from(&|c| j.grf_force[(a.index(), c)], 0, 24),
+        Key::GrfMoment(a) => from(&|c| j.grf_moment[(a.index(), c)], 0, 24),
+        Key::GrfCop(a) => from(&|c| j.cop[(a.index(), c)], 0, 24),
+        Key::GrfFreeMoment => from(&|c| j.free_moment[c], 0, 24),
+        Key::SegmentForce(s, a) => from(&|c| segment_block(s)[(a.index(), c)], offset(s), 12),
+        Key::SegmentMoment(s, a) => from(&|c| segment_block(s)[(3 + a.index(), c)], offset(s), 12),
+        Key::SpherePenetration(i)
+        | Key::SpherePenetrationRate(i)
+        | Key::SphereNormalForce(i)
+        | Key::SphereFriction(i, _)
+        | Key::SphereFrictionCoulomb(i)
+        | Key::SphereFrictionStribeck(i)
+        | Key::SphereFrictionViscous(i) => {
+            if i >= j.sphere_count {
+                return None;
+            }
+            let s = &j.spheres[i];
+            let row: &Row12 = match key {
+                Key::SpherePenetration(_) => &s.penetration,
+                Key::SpherePenetrationRate(_) => &s.penetration_rate,
+                Key::SphereNormalForce(_) => &s.normal_force,
+                Key::SphereFrictionCoulomb(_) => &s.terms[0],
+                Key::SphereFrictionStribeck(_) => &s.terms[1],
+                Key::SphereFrictionViscous(_) => &s.terms[2],
+                Key::SphereFriction(_, a) => {
+                    from(&|c| s.friction[(a.index(), c)], offset(j.segments[i]), 12);
+                    return Some(out);
+                }
+                _ => return None,
+            };
+            from(&|c| row[c], offset(j.segments[i]), 12);
+        }
+        _ => return None,
+    }
+    Some(out)
+}
+
+impl JacobianCache {
+    fn row(&self, key: Key) -> Option<[f64; 24]> {
+        contact_row(&self.jacobian, key)
     }
 
     /// [`JacobianCache::entry`] for all 26 inputs at once (the same arithmetic, without the
@@ -241,6 +247,48 @@ impl JacobianCache {
             3..=6 => (0..3).map(|k| row[c + 3 + k] * self.quaternion[segment][(k, local - 3)]).sum(),
             7..=9 => row[c + 6 + local - 7],
             _ => row[c + 9 + local - 10],
+        }
+    }
+}
+
+/// The dynamics mode's partials and the point they hold for (the drive sample from the inputs
+/// and slopes, the held MTP state and anchors, the model).
+#[derive(Debug, Clone)]
+pub struct DynamicsJacobianCache {
+    point: PartialsPoint,
+    partials: OutputPartials,
+}
+
+impl DynamicsJacobianCache {
+    /// The derivative of output `key` along `delta` (the drive coordinates), with `moved` the
+    /// segments' 24 kinematic coordinates along it (the partials' `kinematics` times `delta`).
+    fn derivative(&self, key: Key, delta: &[f64; DRIVE_COORDINATES], moved: &[f64; 24]) -> f64 {
+        let p = &self.partials;
+        let offset = |s: Segment| if s == Segment::Hindfoot { 0 } else { 12 };
+        let along = |row: &DriveRow| row.iter().zip(delta).map(|(r, d)| r * d).sum::<f64>();
+        match key {
+            Key::Dynamics(DynamicsKey::ComputedPosition(s, a)) => moved[offset(s) + a.index()],
+            Key::Dynamics(DynamicsKey::ComputedVelocity(s, a)) => moved[offset(s) + 6 + a.index()],
+            Key::Dynamics(DynamicsKey::ComputedAngularVelocity(s, a)) => moved[offset(s) + 9 + a.index()],
+            Key::Dynamics(DynamicsKey::ComputedOrientation(s, part)) => {
+                // exp(δθ) q ≈ (1, δθ/2) q: δw = −½ u·δθ, δu = ½ (w δθ + δθ × u).
+                let q = p.orientations[usize::from(s == Segment::Toes)];
+                let (w, u) = (q.w, q.imag());
+                let k = offset(s) + 3;
+                let turn = nalgebra::Vector3::new(moved[k], moved[k + 1], moved[k + 2]);
+                match part.index() {
+                    0 => -0.5 * u.dot(&turn),
+                    i => 0.5 * (w * turn + turn.cross(&u))[i - 1],
+                }
+            }
+            Key::Dynamics(DynamicsKey::KneeForce(a)) => along(&p.knee_force.row(a.index()).into_owned()),
+            Key::Dynamics(DynamicsKey::KneeMoment(a)) => along(&p.knee_moment.row(a.index()).into_owned()),
+            Key::Dynamics(DynamicsKey::KineticEnergy) => along(&p.kinetic_energy),
+            Key::Dynamics(DynamicsKey::ContactEnergy) => along(&p.contact_energy),
+            // The MTP state, spring energy and dissipated totals are the held state; the
+            // constraint residual is 0 at every re-attached point.
+            Key::Dynamics(_) => 0.0,
+            contact => contact_row(&p.contact, contact).map_or(0.0, |row| row.iter().zip(moved).map(|(r, m)| r * m).sum()),
         }
     }
 }
@@ -282,7 +330,7 @@ impl Engine {
         self.result()?;
         let table = unknowns_table();
         if self.dynamics.is_some() {
-            derivatives.copy_from_slice(&self.dynamics_directional(unknowns, known_inputs, seed)?);
+            self.dynamics_directional(unknowns, known_inputs, seed, derivatives)?;
         } else {
             let stepped = self.step_mean.is_some();
             let need_full = unknowns.iter().any(|&vr| matches!(table[vr as usize], Unknown::Other { .. }));
@@ -368,8 +416,9 @@ impl Engine {
         Ok(cache)
     }
 
-    /// The dynamics mode: central differences of the re-attached outputs along the seed.
-    fn dynamics_directional(&self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64]) -> Result<Vec<f64>, EngineError> {
+    /// The dynamics mode: the analytic partials of the re-attached outputs (computed once per
+    /// point, see [`DynamicsJacobianCache`]) along the seed, into `derivatives`.
+    fn dynamics_directional(&mut self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
         let first = INPUT_COUNT - DRIVE_INPUTS;
         let mut direction = [0.0; DRIVE_INPUTS];
         for (&i, &dv) in known_inputs.iter().zip(seed) {
@@ -377,37 +426,38 @@ impl Engine {
                 direction[i - first] += dv;
             }
         }
-        let largest = direction.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
-        if largest == 0.0 {
-            return Ok(vec![0.0; unknowns.len()]);
+        if direction.iter().all(|&d| d == 0.0) {
+            derivatives.fill(0.0);
+            return Ok(());
         }
-        let h = DYNAMICS_DIFFERENCE_STEP / largest;
-        let dynamics = self.dynamics.as_ref().expect("dynamics mode");
         let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
         let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.input_slopes[first + i]);
-        let at = |sign: f64| -> Result<FootOutputs, EngineError> {
-            let moved = std::array::from_fn(|i| values[i] + sign * h * direction[i]);
-            let outputs = dynamics.outputs_for(&drive_sample(&moved, &slopes)?)?;
-            self.check_dynamics_finite(&outputs)?;
-            Ok(outputs)
-        };
-        let (ahead, behind) = (at(1.0)?, at(-1.0)?);
+        let sample = drive_sample(&values, &slopes)?;
+        let foot = &self.dynamics.as_ref().expect("dynamics mode").foot;
+        let point = foot.partials_point(&sample);
+        if !self.dynamics_jacobian.as_ref().is_some_and(|c| c.point == point) {
+            let mut cache = self.dynamics_jacobian.take().unwrap_or_else(|| Box::new(DynamicsJacobianCache { point, partials: OutputPartials::default() }));
+            cache.point = foot.output_partials_into(&sample, &mut cache.partials);
+            self.dynamics_jacobian = Some(cache);
+        }
+        let cache = self.dynamics_jacobian.as_ref().expect("computed above");
+        // The seed in the drive coordinates (the orientation's through its normalisation), and
+        // the segments' kinematics along it.
+        let rotation = quaternion_map([values[6], values[7], values[8], values[9]]) * nalgebra::Vector4::new(direction[6], direction[7], direction[8], direction[9]);
+        let mut delta = [0.0; DRIVE_COORDINATES];
+        delta[..6].copy_from_slice(&direction[..6]);
+        delta[6..9].copy_from_slice(rotation.as_slice());
+        delta[9..].copy_from_slice(&direction[10..]);
+        let moved: [f64; 24] = (cache.partials.kinematics * nalgebra::SVector::<f64, DRIVE_COORDINATES>::from(delta)).into();
         let stepped = self.step_mean.is_some();
-        Ok(unknowns
-            .iter()
-            .map(|&vr| {
-                let v = variable(vr).expect("checked above");
-                let value = |o: &FootOutputs| match instantaneous(v.key) {
-                    Key::Dynamics(key) => dynamics_output(key, o),
-                    key => output_real(key, &o.contact),
-                };
-                if stepped && is_step_mean(v.key) {
-                    0.0
-                } else {
-                    (value(&ahead) - value(&behind)) / (2.0 * h)
-                }
-            })
-            .collect())
+        let table = unknowns_table();
+        for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
+            *d = match table[vr as usize] {
+                Unknown::Wrench { mean: true, .. } | Unknown::Other { mean: true } if stepped => 0.0,
+                _ => cache.derivative(instantaneous(variables()[vr as usize].key), &delta, &moved),
+            };
+        }
+        Ok(())
     }
 }
 
@@ -442,15 +492,18 @@ mod tests {
                 e.directional_derivative(&unknowns, &[input.value_reference], &[1.0], &mut column).unwrap();
                 for (o, d) in outputs.iter().zip(&column) {
                     if !output_depends_on_input(o.key, input.key) {
-                        // The natural coordinates recompute the MTP angle from the re-attached
-                        // bodies: rounding (~1e-16 / 2e-6) is all that may show.
-                        assert!(d.abs() < 1e-9, "formulation {formulation}: d {} / d {} = {d} but not declared", o.name, input.name);
+                        assert_eq!(*d, 0.0, "formulation {formulation}: d {} / d {} = {d} but not declared", o.name, input.name);
                     }
                 }
             }
             let mut d = [0.0];
             e.directional_derivative(&[vr("grf.force.y")], &[vr("knee.position.y")], &[1.0], &mut d).unwrap();
             assert!(d[0] < -1e3, "the hindfoot presses into the floor as the knee comes down: {}", d[0]);
+            // The refined dependencies are not empty claims: each declared pair below moves.
+            for (output, input) in [("dynamics.hindfoot.position.x", "knee.position.x"), ("dynamics.toes.orientation.w", "ankle.angle"), ("dynamics.toes.velocity.x", "knee.velocity.x"), ("dynamics.toes.angular_velocity.x", "ankle.angle"), ("energy.kinetic", "shank.angular_velocity.z"), ("knee.moment.z", "knee.position.y")] {
+                e.directional_derivative(&[vr(output)], &[vr(input)], &[1.0], &mut d).unwrap();
+                assert!(d[0] != 0.0, "formulation {formulation}: d {output} / d {input} = 0");
+            }
         }
     }
 

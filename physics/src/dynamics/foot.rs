@@ -25,6 +25,7 @@ use std::sync::Arc;
 
 use nalgebra::DVector;
 
+use super::derivatives::{self, OutputPartials, PartialsPoint};
 use super::drive::{Drive, DriveSample};
 use super::integrator::{Integrator, State};
 use super::minimal_coordinate::{DrivenHindfoot, MtpState};
@@ -275,6 +276,26 @@ impl FootDynamics {
         self.contact_anchors = self.anchors;
         evaluate_contact(model, &self.coordinates, self.frame.as_ref(), &mut self.anchors.clone(), &mut self.contact);
         Ok(())
+    }
+
+    /// The point the analytic output partials at the inputs `sample` are taken at: the sample,
+    /// the held MTP angle and speed, the anchors of a stateful friction law, the model.
+    pub fn partials_point(&self, sample: &DriveSample) -> PartialsPoint {
+        let model = &self.model;
+        let (angle, speed) = match &self.coordinates {
+            Coordinates::Natural(s) => (model.spring.angle(&s.q), model.spring.angular_speed(&s.q, &s.qd)),
+            Coordinates::Minimal(s) => (s.angle, s.speed),
+        };
+        PartialsPoint { model: Arc::clone(model), sample: *sample, angle, speed, anchors: model.contact.friction_law.is_stateful().then_some(self.anchors) }
+    }
+
+    /// The partials of the outputs re-attached to `sample` (as [`FootDynamics::reattach`] then
+    /// [`FootDynamics::outputs`] give them) with respect to the drive, analytic (see
+    /// [`super::derivatives`]), into `out`; the point they hold for.
+    pub fn output_partials_into(&self, sample: &DriveSample, out: &mut OutputPartials) -> PartialsPoint {
+        let point = self.partials_point(sample);
+        derivatives::output_partials_into(&self.model, sample, point.angle, point.speed, point.anchors.as_ref(), out);
+        point
     }
 
     pub fn snapshot(&self) -> DynamicsSnapshot {
