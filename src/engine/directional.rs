@@ -58,6 +58,56 @@ pub struct JacobianCache {
     /// `jacobian` holds this point's partials of every output (computed when first asked for:
     /// the wrenches alone come from the cheaper segment Jacobians).
     full: bool,
+    /// The last request of segment wrenches alone, decoded (independent of the point).
+    request: WrenchRequest,
+}
+
+/// The most segment-wrench unknowns one request answered from the reused partials can name
+/// (the 12 wrenches and their 12 step means).
+const MOST_WRENCHES: usize = 24;
+
+/// Segment-wrench unknowns decoded to their rows in [`JacobianCache::wrenches`] (kept: a master
+/// asks for the same unknowns column after column, and comparing them costs less than looking
+/// each up again).
+#[derive(Debug, Clone)]
+struct WrenchRequest {
+    unknowns: [u32; MOST_WRENCHES],
+    count: usize,
+    /// Whether the step means read 0 (after the first step).
+    stepped: bool,
+    /// The row of each unknown; past the rows (derivative 0) for a step mean after the first step.
+    rows: [usize; MOST_WRENCHES],
+}
+
+impl WrenchRequest {
+    const EMPTY: WrenchRequest = WrenchRequest { unknowns: [0; MOST_WRENCHES], count: 0, stepped: false, rows: [0; MOST_WRENCHES] };
+
+    /// Decodes `unknowns` (unless they are the last ones): false where one is not a segment
+    /// wrench or there are too many.
+    fn decode(&mut self, unknowns: &[u32], stepped: bool) -> bool {
+        if self.count == unknowns.len() && self.stepped == stepped && self.unknowns[..self.count] == *unknowns {
+            return true;
+        }
+        self.count = 0;
+        if unknowns.len() > MOST_WRENCHES {
+            return false;
+        }
+        let table = unknowns_table();
+        for (k, &vr) in unknowns.iter().enumerate() {
+            self.rows[k] = match table.get(vr as usize) {
+                Some(Unknown::Wrench { mean: true, .. }) if stepped => usize::MAX,
+                Some(&Unknown::Wrench { row, .. }) => row,
+                _ => return false,
+            };
+            self.unknowns[k] = vr;
+        }
+        (self.count, self.stepped) = (unknowns.len(), stepped);
+        true
+    }
+
+    fn rows(&self) -> &[usize] {
+        &self.rows[..self.count]
+    }
 }
 
 /// The row of a segment-wrench output in [`JacobianCache::wrenches`].
@@ -142,6 +192,16 @@ fn contact_inputs_from() -> Option<u32> {
         let vrs = &inputs().vrs[..CONTACT_INPUTS];
         vrs.iter().enumerate().all(|(i, &vr)| vr == vrs[0] + i as u32).then_some(vrs[0])
     })
+}
+
+/// Whether any of `values` differs from `bits` in any bit (compared without an early exit over
+/// arrays of known length: unrolled and vectorised).
+fn bits_differ(values: &[f64; CONTACT_INPUTS], bits: &[u64; CONTACT_INPUTS]) -> bool {
+    let mut differ = 0;
+    for (x, b) in values.iter().zip(bits) {
+        differ |= x.to_bits() ^ b;
+    }
+    differ != 0
 }
 
 /// The instantaneous output a step-averaged one reads before the first step.
@@ -250,6 +310,9 @@ impl Engine {
     /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
     /// written) for anything else, a non-finite seed, or where the outputs are undefined.
     pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
+        if let Some(outcome) = self.wrench_derivatives_from_cache(unknowns, knowns, seed, values) {
+            return outcome;
+        }
         // Checked through the per-value-reference tables first: a master reading the Jacobian
         // column by column calls this once per input, and the variable table's lookups cost as
         // much as answering a column from the cached partials. The messages come from the
@@ -310,19 +373,74 @@ impl Engine {
         Ok(())
     }
 
+    /// A request of segment-wrench unknowns in the contact mode answered straight from the
+    /// reused partials: a master reading the Jacobian column by column makes 25 of its 26 calls
+    /// at an unchanged point with the same unknowns, and the general path's checks and
+    /// bookkeeping cost several times the 12 products. The same numbers as the general path (the
+    /// same sums, in the same order). None: take the general path (it checks the request and
+    /// gives the messages; also no partials for this point yet, other unknowns, or a derivative
+    /// that overflows, which it names).
+    fn wrench_derivatives_from_cache(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Option<Result<(), EngineError>> {
+        if self.dynamics.is_some() || knowns.len() != seed.len() || unknowns.len() != values.len() || knowns.len() > CONTACT_INPUTS {
+            return None;
+        }
+        // The seed on the contact inputs, by input index (the other inputs move no contact output).
+        let mut columns = [(0, 0.0); CONTACT_INPUTS];
+        let mut count = 0;
+        for (&vr, &dv) in knowns.iter().zip(seed) {
+            let i = input_index(vr).filter(|_| dv.is_finite())?;
+            if i < CONTACT_INPUTS {
+                columns[count] = (i, dv);
+                count += 1;
+            }
+        }
+        let columns = &columns[..count];
+        let stepped = self.step_mean.is_some();
+        if !self.jacobian_cache.as_deref_mut()?.request.decode(unknowns, stepped) {
+            return None;
+        }
+        if let Err(e) = self.result() {
+            return Some(Err(e));
+        }
+        let cache = self.jacobian_cache.as_deref().filter(|c| self.partials_hold(c))?;
+        let mut out = [0.0; MOST_WRENCHES];
+        let mut finite = true;
+        for (d, &row) in out.iter_mut().zip(cache.request.rows()) {
+            *d = match (cache.wrenches.get(row), columns) {
+                // One known (a column): the sum of one product is that product, bit for bit.
+                (Some(row), &[(i, dv)]) => row[i] * dv,
+                (Some(row), _) => columns.iter().map(|&(i, dv)| row[i] * dv).sum(),
+                (None, _) => 0.0,
+            };
+            finite &= d.is_finite();
+        }
+        if !finite {
+            return None;
+        }
+        let out = &out[..unknowns.len()];
+        values.copy_from_slice(out);
+        Some(Ok(()))
+    }
+
+    /// Whether `cache` holds the partials of the current point: the same evaluation, inputs
+    /// and (stateful law) contact state.
+    fn partials_hold(&self, cache: &JacobianCache) -> bool {
+        let stateful = self.model.as_ref().is_some_and(|m| m.friction_law.is_stateful());
+        let moved = match contact_inputs_from() {
+            Some(first) => bits_differ(self.store.reals_from(first, CONTACT_INPUTS).try_into().expect("26 inputs"), &cache.inputs),
+            None => bits_differ(&std::array::from_fn(|i| self.store.real_at(inputs().vrs[i])), &cache.inputs),
+        };
+        cache.evaluation == self.evaluations && !moved && cache.state.as_ref() == stateful.then_some(&self.contact_state)
+    }
+
     /// The contact partials at the current point, computed again only when inputs, parameters
     /// or contact state changed since; those of every output only when `full` is asked for.
+    // Not inlined: its frame (the partials built in place) would make every call pay for it.
+    #[inline(never)]
     fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
-        let model = self.model.as_ref().expect("built by result");
         let vrs = &inputs().vrs;
-        let stateful = model.friction_law.is_stateful();
-        let same_inputs = |c: &JacobianCache| match contact_inputs_from() {
-            Some(first) => self.store.reals_from(first, CONTACT_INPUTS).iter().zip(&c.inputs).all(|(x, &b)| x.to_bits() == b),
-            None => vrs[..CONTACT_INPUTS].iter().zip(&c.inputs).all(|(&vr, &b)| self.store.real_at(vr).to_bits() == b),
-        };
-        let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
-            c.evaluation == self.evaluations && same_inputs(c) && c.state.as_ref() == stateful.then_some(&self.contact_state)
-        });
+        let stateful = self.model.as_ref().expect("built by result").friction_law.is_stateful();
+        let fresh = self.jacobian_cache.as_deref().is_some_and(|c| self.partials_hold(c));
         if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
             return Ok(self.jacobian_cache.as_ref().expect("fresh"));
         }
@@ -342,6 +460,7 @@ impl Engine {
                 quaternion: [SMatrix::zeros(); 2],
                 wrenches: [[0.0; CONTACT_INPUTS]; 12],
                 full: false,
+                request: WrenchRequest::EMPTY,
             })
         });
         if !fresh {
