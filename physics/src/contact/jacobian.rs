@@ -17,7 +17,7 @@
 //! v = v_t0: the decaying branch; |f_trial| = limit: sticking; F_n = threshold: COP invalid).
 //! At zero slip the regularised laws are differentiable (f_t ≈ −F'(0) v_t) and that slope is
 //! returned; their friction *terms* (magnitudes) have a cone |v_t| there and give 0.
-use nalgebra::{Matrix3, SMatrix};
+use nalgebra::{Matrix3, RowVector3, SMatrix};
 
 use super::geometry::{Floor, SegmentKinematics, Sphere, UpAxis};
 use super::model::{ContactModel, ContactState, FootKinematics, MAX_SPHERES};
@@ -87,6 +87,17 @@ impl FootJacobian {
     /// A sphere's 12-column partials spread over the 24 columns (zero for the other segment).
     pub fn sphere_row(&self, sphere: usize, row: &Row12) -> Row24 {
         spread(self.segments[sphere], row)
+    }
+}
+
+/// A sphere's force and moment partials added to its segment's wrench partials (rows force
+/// then moment).
+fn add_sphere(segment: &mut SMatrix<f64, 6, 12>, e: &SphereEvaluation) {
+    for g in 0..4 {
+        let mut force = segment.fixed_view_mut::<3, 3>(0, 3 * g);
+        force += e.d_force[g];
+        let mut moment = segment.fixed_view_mut::<3, 3>(3, 3 * g);
+        moment += e.d_moment[g];
     }
 }
 
@@ -287,15 +298,48 @@ fn anchor_partials<const UP: usize>(law: &ElasticAnchor, f_n: f64, point: &Vec3,
     out
 }
 
-/// One sphere's force, its moment about the segment origin and all partials (12 columns).
+/// Partials over one segment's 12 coordinates as four 3×3 blocks (δr, δθ, v, ω): the chain is
+/// sparse by block (the arm does not move with v or ω, ∂v_P/∂v = I, ∂δ/∂r and ∂arm/∂r touch the
+/// up axis alone), and products taken by block skip the zero ones.
+type Blocks = [Matrix3<f64>; 4];
+/// A row's partials by block.
+type RowBlocks = [RowVector3<f64>; 4];
+
+fn block12(blocks: &Blocks) -> Block12 {
+    let mut out = Block12::zeros();
+    for (g, b) in blocks.iter().enumerate() {
+        out.fixed_view_mut::<3, 3>(0, 3 * g).copy_from(b);
+    }
+    out
+}
+
+fn row12(blocks: &RowBlocks) -> Row12 {
+    let mut out = Row12::zeros();
+    for (g, b) in blocks.iter().enumerate() {
+        out.fixed_view_mut::<1, 3>(0, 3 * g).copy_from(b);
+    }
+    out
+}
+
+/// The matrix whose only non-zero column is column `column`, `x`.
+fn only_column(column: usize, x: &Vec3) -> Matrix3<f64> {
+    let mut m = Matrix3::zeros();
+    m.set_column(column, x);
+    m
+}
+
+/// One sphere's force, its moment about the segment origin and their partials.
 struct SphereEvaluation {
     force: Vec3,
     moment: Vec3,
-    jacobian: SphereJacobian,
+    d_force: Blocks,
+    d_moment: Blocks,
 }
 
 impl ContactModel {
-    fn sphere_jacobian<const UP: usize>(&self, sphere: &Sphere, rotation: &Matrix3<f64>, kinematics: &SegmentKinematics, anchor: Option<&Anchor>) -> SphereEvaluation {
+    /// One sphere's force and moment and their partials; with `full`, also every other
+    /// per-sphere result's partials written there (what the segment wrenches alone do not need).
+    fn sphere_jacobian<const UP: usize>(&self, sphere: &Sphere, rotation: &Matrix3<f64>, kinematics: &SegmentKinematics, anchor: Option<&Anchor>, full: Option<&mut SphereJacobian>) -> SphereEvaluation {
         let floor: &Floor = &self.floor;
         let n = Vec3::ith(UP, 1.0);
         let a = rotation * sphere.center;
@@ -309,47 +353,81 @@ impl ContactModel {
         let mut slip = point_velocity;
         slip[UP] = 0.0;
 
-        // Geometry chain over (δr, δθ, v, ω).
-        let mut d_penetration = Row12::zeros();
-        d_penetration.fixed_view_mut::<1, 3>(0, 0).copy_from(&(-n.transpose()));
-        d_penetration.fixed_view_mut::<1, 3>(0, 3).copy_from(&(n.transpose() * skew(&a)));
-        let mut d_arm = Block12::zeros();
-        d_arm.fixed_view_mut::<3, 6>(0, 0).copy_from(&(0.5 * n * d_penetration.fixed_view::<1, 6>(0, 0)));
-        let rotated = d_arm.fixed_view::<3, 3>(0, 3) - skew(&a);
-        d_arm.fixed_view_mut::<3, 3>(0, 3).copy_from(&rotated);
-        let mut d_velocity = Block12::zeros();
-        d_velocity.fixed_view_mut::<3, 6>(0, 0).copy_from(&(skew(&kinematics.angular_velocity) * d_arm.fixed_view::<3, 6>(0, 0)));
-        d_velocity.fixed_view_mut::<3, 3>(0, 6).copy_from(&Matrix3::identity());
-        d_velocity.fixed_view_mut::<3, 3>(0, 9).copy_from(&(-skew(&arm)));
-        let d_rate = -d_velocity.row(UP).clone_owned();
-        let mut d_slip = d_velocity;
-        d_slip.row_mut(UP).fill(0.0);
+        // Geometry chain over (δr, δθ, v, ω). ∂δ/∂r = −nᵀ, so ∂arm/∂r = −½ n nᵀ and ∂v_P/∂r =
+        // [ω]× ∂arm/∂r have the up column alone.
+        let zero = RowVector3::zeros();
+        let skew_a = skew(&a);
+        let d_penetration: RowBlocks = [-n.transpose(), skew_a.row(UP).into_owned(), zero, zero];
+        let d_arm_r = only_column(UP, &(-0.5 * n));
+        let d_arm_theta = 0.5 * n * d_penetration[1] - skew_a;
+        let skew_w = skew(&kinematics.angular_velocity);
+        let d_velocity: Blocks = [only_column(UP, &(-0.5 * skew_w.column(UP))), skew_w * d_arm_theta, Matrix3::identity(), -skew(&arm)];
+        let d_rate: RowBlocks = d_velocity.map(|m| -m.row(UP));
+        let d_slip: Blocks = d_velocity.map(|mut m| {
+            m.row_mut(UP).fill(0.0);
+            m
+        });
 
         let (f_n, f_d, f_r) = self.normal_law.normal_force_partials(penetration, rate, sphere.radius);
-        let d_normal = f_d * d_penetration + f_r * d_rate;
-        let mut jacobian = SphereJacobian { penetration: d_penetration, penetration_rate: d_rate, ..Default::default() };
+        let d_normal: RowBlocks = std::array::from_fn(|g| f_d * d_penetration[g] + f_r * d_rate[g]);
         if f_n == 0.0 {
-            return SphereEvaluation { force: Vec3::zeros(), moment: Vec3::zeros(), jacobian };
+            if let Some(out) = full {
+                *out = SphereJacobian { penetration: row12(&d_penetration), penetration_rate: row12(&d_rate), ..Default::default() };
+            }
+            let zero = [Matrix3::zeros(); 4];
+            return SphereEvaluation { force: Vec3::zeros(), moment: Vec3::zeros(), d_force: zero, d_moment: zero };
         }
-        jacobian.normal_force = d_normal;
         let p = self.friction_law.friction_partials::<UP>(f_n, &point, &slip, anchor);
-        jacobian.friction = p.d_normal * d_normal + p.d_slip * d_slip;
-        for i in 0..3 {
-            jacobian.terms[i] = p.terms_d_normal[i] * d_normal + p.terms_d_slip[i].transpose() * d_slip;
-        }
-        if self.friction_law.is_stateful() {
-            // Only the elastic anchor depends on where the contact point is.
-            let mut d_point = d_arm;
-            let moved = d_arm.fixed_view::<3, 3>(0, 0) + Matrix3::identity();
-            d_point.fixed_view_mut::<3, 3>(0, 0).copy_from(&moved);
-            jacobian.friction += p.d_point * d_point;
-            jacobian.terms[0] += p.terms_d_point[0].transpose() * d_point;
+        // ∂f_t = ∂f_t/∂f_n ∂f_n + ∂f_t/∂v_t ∂v_t; ∂v_t/∂r has the up column alone, ∂v_t/∂v is
+        // the identity without the up row.
+        let mut d_slip_v = p.d_slip;
+        d_slip_v.column_mut(UP).fill(0.0);
+        let slip_part = [only_column(UP, &(p.d_slip * d_slip[0].column(UP))), p.d_slip * d_slip[1], d_slip_v, p.d_slip * d_slip[3]];
+        let mut friction: Blocks = std::array::from_fn(|g| p.d_normal * d_normal[g] + slip_part[g]);
+        let stateful = self.friction_law.is_stateful();
+        // Only the elastic anchor depends on where the contact point is: ∂P/∂r = I + ∂arm/∂r,
+        // ∂P/∂θ = ∂arm/∂θ.
+        let d_point = [Matrix3::identity() + d_arm_r, d_arm_theta];
+        if stateful {
+            for (f, d) in friction.iter_mut().zip(&d_point) {
+                *f += p.d_point * d;
+            }
         }
         let mut force = p.friction.force;
         force[UP] += f_n;
-        jacobian.force = jacobian.friction + n * d_normal;
-        jacobian.moment = -skew(&force) * d_arm + skew(&arm) * jacobian.force;
-        SphereEvaluation { force, moment: arm.cross(&force), jacobian }
+        let d_force: Blocks = std::array::from_fn(|g| {
+            let mut b = friction[g];
+            let mut up = b.row_mut(UP);
+            up += d_normal[g];
+            b
+        });
+        // ∂(arm × f) = −[f]× ∂arm + [arm]× ∂f; ∂arm is zero in v and ω.
+        let skew_arm = skew(&arm);
+        let skew_force = skew(&force);
+        let d_moment: Blocks = [
+            skew_arm * d_force[0] - only_column(UP, &(-0.5 * skew_force.column(UP))),
+            skew_arm * d_force[1] - skew_force * d_arm_theta,
+            skew_arm * d_force[2],
+            skew_arm * d_force[3],
+        ];
+        if let Some(out) = full {
+            let mut terms: [RowBlocks; 3] = std::array::from_fn(|i| std::array::from_fn(|g| p.terms_d_normal[i] * d_normal[g] + p.terms_d_slip[i].transpose() * d_slip[g]));
+            if stateful {
+                for (t, d) in terms[0].iter_mut().zip(&d_point) {
+                    *t += p.terms_d_point[0].transpose() * d;
+                }
+            }
+            *out = SphereJacobian {
+                penetration: row12(&d_penetration),
+                penetration_rate: row12(&d_rate),
+                normal_force: row12(&d_normal),
+                friction: block12(&friction),
+                terms: terms.map(|t| row12(&t)),
+                force: block12(&d_force),
+                moment: block12(&d_moment),
+            };
+        }
+        SphereEvaluation { force, moment: arm.cross(&force), d_force, d_moment }
     }
 
     /// The wrench of one segment's spheres about the segment origin (as
@@ -368,13 +446,10 @@ impl ContactModel {
         let mut wrench = Wrench::default();
         let mut jacobian = SMatrix::<f64, 6, 12>::zeros();
         for (i, sphere) in self.spheres.iter().enumerate().filter(|(_, s)| s.segment == segment) {
-            let e = self.sphere_jacobian::<UP>(sphere, &rotation, kinematics, state.map(|s| &s.anchors[i]));
+            let e = self.sphere_jacobian::<UP>(sphere, &rotation, kinematics, state.map(|s| &s.anchors[i]), None);
             wrench.force += e.force;
             wrench.moment += e.moment;
-            let mut block = jacobian.fixed_view_mut::<3, 12>(0, 0);
-            block += e.jacobian.force;
-            let mut block = jacobian.fixed_view_mut::<3, 12>(3, 0);
-            block += e.jacobian.moment;
+            add_sphere(&mut jacobian, &e);
         }
         (wrench, jacobian)
     }
@@ -404,15 +479,10 @@ impl ContactModel {
         let mut wrenches = [Wrench::default(); 2];
         for (i, sphere) in self.spheres.iter().enumerate().take(MAX_SPHERES) {
             let k = (sphere.segment == Segment::Toes) as usize;
-            let e = self.sphere_jacobian::<UP>(sphere, &rotations[k], kinematics.segment(sphere.segment), state.map(|s| &s.anchors[i]));
+            let e = self.sphere_jacobian::<UP>(sphere, &rotations[k], kinematics.segment(sphere.segment), state.map(|s| &s.anchors[i]), Some(&mut out.spheres[i]));
             wrenches[k].force += e.force;
             wrenches[k].moment += e.moment;
-            let segment_jacobian = if k == 0 { &mut out.hindfoot } else { &mut out.toes };
-            let mut block = segment_jacobian.fixed_view_mut::<3, 12>(0, 0);
-            block += e.jacobian.force;
-            let mut block = segment_jacobian.fixed_view_mut::<3, 12>(3, 0);
-            block += e.jacobian.moment;
-            out.spheres[i] = e.jacobian;
+            add_sphere(if k == 0 { &mut out.hindfoot } else { &mut out.toes }, &e);
             out.segments[i] = sphere.segment;
         }
         // Ground reaction: F = Σ F_s, M_O = Σ (M_s + r_s × F_s).
