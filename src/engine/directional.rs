@@ -194,14 +194,10 @@ fn contact_inputs_from() -> Option<u32> {
     })
 }
 
-/// Whether any of `values` differs from `bits` in any bit (compared without an early exit over
-/// arrays of known length: unrolled and vectorised).
+/// Whether any of `values` differs from `bits` in any bit (one comparison of the two arrays'
+/// bytes).
 fn bits_differ(values: &[f64; CONTACT_INPUTS], bits: &[u64; CONTACT_INPUTS]) -> bool {
-    let mut differ = 0;
-    for (x, b) in values.iter().zip(bits) {
-        differ |= x.to_bits() ^ b;
-    }
-    differ != 0
+    values.map(f64::to_bits) != *bits
 }
 
 /// The instantaneous output a step-averaged one reads before the first step.
@@ -274,21 +270,6 @@ impl JacobianCache {
             _ => return None,
         }
         Some(out)
-    }
-
-    /// [`JacobianCache::entry`] for all 26 inputs at once (the same arithmetic, without the
-    /// dispatch per entry: this runs for the 12 wrench rows at every new point).
-    fn columns(&self, row: &[f64; 24]) -> [f64; CONTACT_INPUTS] {
-        let mut out = [0.0; CONTACT_INPUTS];
-        for (segment, (out, row)) in out.chunks_exact_mut(13).zip(row.chunks_exact(12)).enumerate() {
-            let g = &self.quaternion[segment];
-            out[..3].copy_from_slice(&row[..3]);
-            for (j, o) in out[3..7].iter_mut().enumerate() {
-                *o = (0..3).map(|k| row[3 + k] * g[(k, j)]).sum();
-            }
-            out[7..].copy_from_slice(&row[6..]);
-        }
-        out
     }
 
     /// ∂output/∂input for `row` and contact input `input` (0..26, the table's order: per
@@ -378,14 +359,16 @@ impl Engine {
     /// at an unchanged point with the same unknowns, and the general path's checks and
     /// bookkeeping cost several times the 12 products. The same numbers as the general path (the
     /// same sums, in the same order). None: take the general path (it checks the request and
-    /// gives the messages; also no partials for this point yet, other unknowns, or a derivative
-    /// that overflows, which it names).
+    /// gives the messages; also before the first partials, for other unknowns, more than 4
+    /// knowns, or a derivative that overflows, which it names).
     fn wrench_derivatives_from_cache(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Option<Result<(), EngineError>> {
-        if self.dynamics.is_some() || knowns.len() != seed.len() || unknowns.len() != values.len() || knowns.len() > CONTACT_INPUTS {
+        // A master seeds one input (a column) or a few (paired seeds).
+        const MOST_KNOWNS: usize = 4;
+        if self.dynamics.is_some() || knowns.len() != seed.len() || unknowns.len() != values.len() || knowns.len() > MOST_KNOWNS {
             return None;
         }
         // The seed on the contact inputs, by input index (the other inputs move no contact output).
-        let mut columns = [(0, 0.0); CONTACT_INPUTS];
+        let mut columns = [(0, 0.0); MOST_KNOWNS];
         let mut count = 0;
         for (&vr, &dv) in knowns.iter().zip(seed) {
             let i = input_index(vr).filter(|_| dv.is_finite())?;
@@ -402,7 +385,11 @@ impl Engine {
         if let Err(e) = self.result() {
             return Some(Err(e));
         }
-        let cache = self.jacobian_cache.as_deref().filter(|c| self.partials_hold(c))?;
+        // At a new point the segment Jacobians are computed here (the general path would too).
+        let cache = match self.contact_jacobian(false) {
+            Ok(cache) => cache,
+            Err(e) => return Some(Err(e)),
+        };
         let mut out = [0.0; MOST_WRENCHES];
         let mut finite = true;
         for (d, &row) in out.iter_mut().zip(cache.request.rows()) {
@@ -471,12 +458,22 @@ impl Engine {
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
             for (k, segment) in Segment::ALL.into_iter().enumerate() {
                 let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state.as_ref());
+                // Over the raw inputs ([`JacobianCache::entry`]'s arithmetic for all 26 at once,
+                // zero for the other segment's): this runs for the 12 rows at every new point.
+                let g = &cache.quaternion[k];
                 for r in 0..6 {
-                    let mut row = [0.0; 24];
-                    for c in 0..12 {
-                        row[12 * k + c] = block[(r, c)];
+                    let row = &mut cache.wrenches[6 * k + r];
+                    *row = [0.0; CONTACT_INPUTS];
+                    let own = &mut row[13 * k..13 * k + 13];
+                    for c in 0..3 {
+                        own[c] = block[(r, c)];
                     }
-                    cache.wrenches[6 * k + r] = cache.columns(&row);
+                    for (j, o) in own[3..7].iter_mut().enumerate() {
+                        *o = (0..3).map(|m| block[(r, 3 + m)] * g[(m, j)]).sum();
+                    }
+                    for c in 6..12 {
+                        own[c + 1] = block[(r, c)];
+                    }
                 }
             }
         }
