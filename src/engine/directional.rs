@@ -52,9 +52,9 @@ pub struct JacobianCache {
     jacobian: FootJacobian,
     /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
     quaternion: [SMatrix<f64, 3, 4>; 2],
-    /// The segment wrenches' rows over the 26 raw inputs (what coupling masters read most),
-    /// hindfoot force x, y, z, moment x, y, z, then the toes'.
-    wrenches: [[f64; CONTACT_INPUTS]; 12],
+    /// The segment wrenches' partials (what coupling masters read most) by raw input (a master
+    /// reads a column per call): of hindfoot force x, y, z, moment x, y, z, then the toes'.
+    wrenches: [[f64; 12]; CONTACT_INPUTS],
     /// `jacobian` holds this point's partials of every output (computed when first asked for:
     /// the wrenches alone come from the cheaper segment Jacobians).
     full: bool,
@@ -66,7 +66,7 @@ pub struct JacobianCache {
 /// (the 12 wrenches and their 12 step means).
 const MOST_WRENCHES: usize = 24;
 
-/// Segment-wrench unknowns decoded to their rows in [`JacobianCache::wrenches`] (kept: a master
+/// Segment-wrench unknowns decoded to their rows in [`JacobianCache::wrenches`]' columns (kept: a master
 /// asks for the same unknowns column after column, and comparing them costs less than looking
 /// each up again).
 #[derive(Debug, Clone)]
@@ -110,7 +110,7 @@ impl WrenchRequest {
     }
 }
 
-/// The row of a segment-wrench output in [`JacobianCache::wrenches`].
+/// The row of a segment-wrench output in [`JacobianCache::wrenches`]' columns.
 fn wrench_index(key: Key) -> Option<usize> {
     let segment = |s: Segment| if s == Segment::Hindfoot { 0 } else { 6 };
     match key {
@@ -127,7 +127,7 @@ fn wrench_index(key: Key) -> Option<usize> {
 enum Unknown {
     /// Not a Real output: no directional derivative.
     Refused,
-    /// A segment-wrench output (`mean`: its step mean), its row in [`JacobianCache::wrenches`].
+    /// A segment-wrench output (`mean`: its step mean), its row in [`JacobianCache::wrenches`]' columns.
     Wrench { row: usize, mean: bool },
     /// Any other Real output (`mean`: step-averaged).
     Other { mean: bool },
@@ -335,10 +335,7 @@ impl Engine {
             for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
                 *d = match table[vr as usize] {
                     Unknown::Wrench { mean: true, .. } | Unknown::Other { mean: true } if stepped => 0.0,
-                    Unknown::Wrench { row, .. } => {
-                        let row = &cache.wrenches[row];
-                        contact_seed().map(|(&i, &dv)| row[i] * dv).sum()
-                    }
+                    Unknown::Wrench { row, .. } => contact_seed().map(|(&i, &dv)| cache.wrenches[i][row] * dv).sum(),
                     Unknown::Other { .. } => match cache.row(instantaneous(variables()[vr as usize].key)) {
                         Some(row) => contact_seed().map(|(&i, &dv)| cache.entry(&row, i) * dv).sum(),
                         _ => 0.0,
@@ -386,20 +383,27 @@ impl Engine {
             return Some(Err(e));
         }
         // At a new point the segment Jacobians are computed here (the general path would too).
-        let cache = match self.contact_jacobian(false) {
-            Ok(cache) => cache,
-            Err(e) => return Some(Err(e)),
-        };
+        if !self.jacobian_cache.as_deref().is_some_and(|c| self.partials_hold(c)) {
+            if let Err(e) = self.contact_jacobian(false) {
+                return Some(Err(e));
+            }
+        }
+        let cache = self.jacobian_cache.as_deref()?;
         let mut out = [0.0; MOST_WRENCHES];
         let mut finite = true;
-        for (d, &row) in out.iter_mut().zip(cache.request.rows()) {
-            *d = match (cache.wrenches.get(row), columns) {
-                // One known (a column): the sum of one product is that product, bit for bit.
-                (Some(row), &[(i, dv)]) => row[i] * dv,
-                (Some(row), _) => columns.iter().map(|&(i, dv)| row[i] * dv).sum(),
-                (None, _) => 0.0,
-            };
-            finite &= d.is_finite();
+        let rows = cache.request.rows();
+        if let &[(i, dv)] = columns {
+            // One known (a column): the sum of one product is that product, bit for bit.
+            let column = &cache.wrenches[i];
+            for (d, &row) in out.iter_mut().zip(rows) {
+                *d = column.get(row).map_or(0.0, |w| w * dv);
+                finite &= d.is_finite();
+            }
+        } else {
+            for (d, &row) in out.iter_mut().zip(rows) {
+                *d = if row < 12 { columns.iter().map(|&(i, dv)| cache.wrenches[i][row] * dv).sum() } else { 0.0 };
+                finite &= d.is_finite();
+            }
         }
         if !finite {
             return None;
@@ -445,7 +449,7 @@ impl Engine {
                 state,
                 jacobian: FootJacobian::default(),
                 quaternion: [SMatrix::zeros(); 2],
-                wrenches: [[0.0; CONTACT_INPUTS]; 12],
+                wrenches: [[0.0; 12]; CONTACT_INPUTS],
                 full: false,
                 request: WrenchRequest::EMPTY,
             })
@@ -456,23 +460,25 @@ impl Engine {
             cache.state = state;
             cache.full = false;
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
+            // Over the raw inputs ([`JacobianCache::entry`]'s arithmetic for all 26 at once, zero
+            // for the other segment's inputs): this runs for the 12 rows at every new point.
             for (k, segment) in Segment::ALL.into_iter().enumerate() {
                 let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state.as_ref());
-                // Over the raw inputs ([`JacobianCache::entry`]'s arithmetic for all 26 at once,
-                // zero for the other segment's): this runs for the 12 rows at every new point.
                 let g = &cache.quaternion[k];
+                for other in &mut cache.wrenches[13 * (1 - k)..13 * (2 - k)] {
+                    other[6 * k..6 * k + 6].fill(0.0);
+                }
+                let own = &mut cache.wrenches[13 * k..13 * k + 13];
                 for r in 0..6 {
-                    let row = &mut cache.wrenches[6 * k + r];
-                    *row = [0.0; CONTACT_INPUTS];
-                    let own = &mut row[13 * k..13 * k + 13];
+                    let row = 6 * k + r;
                     for c in 0..3 {
-                        own[c] = block[(r, c)];
+                        own[c][row] = block[(r, c)];
                     }
-                    for (j, o) in own[3..7].iter_mut().enumerate() {
-                        *o = (0..3).map(|m| block[(r, 3 + m)] * g[(m, j)]).sum();
+                    for j in 0..4 {
+                        own[3 + j][row] = (0..3).map(|m| block[(r, 3 + m)] * g[(m, j)]).sum();
                     }
                     for c in 6..12 {
-                        own[c + 1] = block[(r, c)];
+                        own[c + 1][row] = block[(r, c)];
                     }
                 }
             }

@@ -321,6 +321,11 @@ fn row12(blocks: &RowBlocks) -> Row12 {
     out
 }
 
+/// [x]× m, column by column as cross products (the skew matrix's zeros skipped).
+fn skew_times(x: &Vec3, m: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_columns(&[x.cross(&m.column(0)), x.cross(&m.column(1)), x.cross(&m.column(2))])
+}
+
 /// The matrix whose only non-zero column is column `column`, `x`.
 fn only_column(column: usize, x: &Vec3) -> Matrix3<f64> {
     let mut m = Matrix3::zeros();
@@ -361,7 +366,7 @@ impl ContactModel {
         let d_arm_r = only_column(UP, &(-0.5 * n));
         let d_arm_theta = 0.5 * n * d_penetration[1] - skew_a;
         let skew_w = skew(&kinematics.angular_velocity);
-        let d_velocity: Blocks = [only_column(UP, &(-0.5 * skew_w.column(UP))), skew_w * d_arm_theta, Matrix3::identity(), -skew(&arm)];
+        let d_velocity: Blocks = [only_column(UP, &(-0.5 * skew_w.column(UP))), skew_times(&kinematics.angular_velocity, &d_arm_theta), Matrix3::identity(), -skew(&arm)];
         let d_rate: RowBlocks = d_velocity.map(|m| -m.row(UP));
         let d_slip: Blocks = d_velocity.map(|mut m| {
             m.row_mut(UP).fill(0.0);
@@ -402,13 +407,11 @@ impl ContactModel {
             b
         });
         // ∂(arm × f) = −[f]× ∂arm + [arm]× ∂f; ∂arm is zero in v and ω.
-        let skew_arm = skew(&arm);
-        let skew_force = skew(&force);
         let d_moment: Blocks = [
-            skew_arm * d_force[0] - only_column(UP, &(-0.5 * skew_force.column(UP))),
-            skew_arm * d_force[1] - skew_force * d_arm_theta,
-            skew_arm * d_force[2],
-            skew_arm * d_force[3],
+            skew_times(&arm, &d_force[0]) - only_column(UP, &(-0.5 * skew(&force).column(UP))),
+            skew_times(&arm, &d_force[1]) - skew_times(&force, &d_arm_theta),
+            skew_times(&arm, &d_force[2]),
+            skew_times(&arm, &d_force[3]),
         ];
         if let Some(out) = full {
             let mut terms: [RowBlocks; 3] = std::array::from_fn(|i| std::array::from_fn(|g| p.terms_d_normal[i] * d_normal[g] + p.terms_d_slip[i].transpose() * d_slip[g]));
