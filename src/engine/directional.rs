@@ -616,6 +616,59 @@ mod tests {
         }
     }
 
+    /// Segment wrenches alone take the short path from the kept partials: the general path's
+    /// numbers (asked for with another output, a request takes the general path), column by
+    /// column and with paired seeds, before and after a step (then the step means read 0) and
+    /// after the inputs move (then the short path computes the new partials).
+    #[test]
+    fn segment_wrenches_alone_read_the_general_paths_numbers() {
+        let mut wrenches = Vec::new();
+        for s in ["hindfoot", "toes"] {
+            for q in ["force", "moment", "mean_force", "mean_moment"] {
+                for a in ["x", "y", "z"] {
+                    wrenches.push(vr(&format!("{s}.{q}.{a}")));
+                }
+            }
+        }
+        let with_other: Vec<u32> = wrenches.iter().copied().chain([vr("grf.cop.x")]).collect();
+        let knowns = &inputs().vrs[..CONTACT_INPUTS];
+        for law in [3, 4] {
+            let mut e = Engine::new();
+            e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
+            e.setup_experiment(0.0, None).unwrap();
+            e.exit_initialization().unwrap();
+            let (y, vx) = (vr("hindfoot.position.y"), vr("hindfoot.velocity.x"));
+            e.set_reals(&[y, vr("toes.position.y"), vx], &[-0.01, 0.0, 0.05]).unwrap();
+            let compare = |e: &mut Engine, stepped: bool| {
+                for (j, &known) in knowns.iter().enumerate() {
+                    let paired = [known, knowns[(j + 13) % CONTACT_INPUTS]];
+                    for (k, seed) in [(&paired[..1], &[1.0][..]), (&paired[..], &[0.5, -2.0][..])] {
+                        let mut short = vec![f64::NAN; wrenches.len()];
+                        e.directional_derivative(&wrenches, k, seed, &mut short).unwrap();
+                        assert_eq!(e.jacobian_cache.as_ref().map(|c| c.request.count), Some(wrenches.len()), "the short path decoded the request");
+                        let mut general = vec![f64::NAN; with_other.len()];
+                        e.directional_derivative(&with_other, k, seed, &mut general).unwrap();
+                        assert_eq!(short[..], general[..wrenches.len()], "law {law}, knowns {k:?}");
+                        for segment in short.chunks(12) {
+                            // Before the first step a step mean reads the current value.
+                            let means: &[f64] = if stepped { &[0.0; 6] } else { &segment[..6] };
+                            assert_eq!(segment[6..], *means, "law {law}, knowns {k:?}: the step means");
+                        }
+                    }
+                }
+            };
+            // The first request computes the partials; the rest read them.
+            let mut column = [0.0; 1];
+            e.directional_derivative(&[vr("grf.force.y")], &[y], &[1.0], &mut column).unwrap();
+            compare(&mut e, false);
+            e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
+            e.do_step(0.0, 0.001).unwrap();
+            compare(&mut e, true);
+            e.set_reals(&[vx], &[0.04]).unwrap();
+            compare(&mut e, true);
+        }
+    }
+
     #[test]
     fn the_quaternion_map_rotates_about_the_ground_axes() {
         // A change along q itself does nothing; along (0, u) ⊗ q it rotates by 2u.
