@@ -55,15 +55,65 @@ pub struct JacobianCache {
     jacobian: FootJacobian,
     /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
     quaternion: [SMatrix<f64, 3, 4>; 2],
-    /// The segment wrenches' rows over the 26 raw inputs (what coupling masters read most),
-    /// hindfoot force x, y, z, moment x, y, z, then the toes'.
-    wrenches: [[f64; CONTACT_INPUTS]; 12],
+    /// The segment wrenches' partials (what coupling masters read most) by raw input (a master
+    /// reads a column per call): of hindfoot force x, y, z, moment x, y, z, then the toes'.
+    wrenches: [[f64; 12]; CONTACT_INPUTS],
     /// `jacobian` holds this point's partials of every output (computed when first asked for:
     /// the wrenches alone come from the cheaper segment Jacobians).
     full: bool,
+    /// The last request of segment wrenches alone, decoded (independent of the point).
+    request: WrenchRequest,
 }
 
-/// The row of a segment-wrench output in [`JacobianCache::wrenches`].
+/// The most segment-wrench unknowns one request answered from the reused partials can name
+/// (the 12 wrenches and their 12 step means).
+const MOST_WRENCHES: usize = 24;
+
+/// Segment-wrench unknowns decoded to their rows in [`JacobianCache::wrenches`]' columns (kept: a master
+/// asks for the same unknowns column after column, and comparing them costs less than looking
+/// each up again).
+#[derive(Debug, Clone)]
+struct WrenchRequest {
+    unknowns: [u32; MOST_WRENCHES],
+    count: usize,
+    /// Whether the step means read 0 (after the first step).
+    stepped: bool,
+    /// The row of each unknown; past the rows (derivative 0) for a step mean after the first step.
+    rows: [usize; MOST_WRENCHES],
+}
+
+impl WrenchRequest {
+    const EMPTY: WrenchRequest = WrenchRequest { unknowns: [0; MOST_WRENCHES], count: 0, stepped: false, rows: [0; MOST_WRENCHES] };
+
+    /// Decodes `unknowns` (unless they are the last ones): false where one is not a segment
+    /// wrench or there are too many.
+    fn decode(&mut self, unknowns: &[u32], stepped: bool) -> bool {
+        if self.count == unknowns.len() && self.stepped == stepped && self.unknowns[..self.count] == *unknowns {
+            return true;
+        }
+        self.count = 0;
+        if unknowns.len() > MOST_WRENCHES {
+            return false;
+        }
+        let table = unknowns_table();
+        for (k, &vr) in unknowns.iter().enumerate() {
+            self.rows[k] = match table.get(vr as usize) {
+                Some(Unknown::Wrench { mean: true, .. }) if stepped => usize::MAX,
+                Some(&Unknown::Wrench { row, .. }) => row,
+                _ => return false,
+            };
+            self.unknowns[k] = vr;
+        }
+        (self.count, self.stepped) = (unknowns.len(), stepped);
+        true
+    }
+
+    fn rows(&self) -> &[usize] {
+        &self.rows[..self.count]
+    }
+}
+
+/// The row of a segment-wrench output in [`JacobianCache::wrenches`]' columns.
 fn wrench_index(key: Key) -> Option<usize> {
     let segment = |s: Segment| if s == Segment::Hindfoot { 0 } else { 6 };
     match key {
@@ -80,7 +130,7 @@ fn wrench_index(key: Key) -> Option<usize> {
 enum Unknown {
     /// Not a Real output: no directional derivative.
     Refused,
-    /// A segment-wrench output (`mean`: its step mean), its row in [`JacobianCache::wrenches`].
+    /// A segment-wrench output (`mean`: its step mean), its row in [`JacobianCache::wrenches`]' columns.
     Wrench { row: usize, mean: bool },
     /// Any other Real output (`mean`: step-averaged).
     Other { mean: bool },
@@ -145,6 +195,12 @@ fn contact_inputs_from() -> Option<u32> {
         let vrs = &inputs().vrs[..CONTACT_INPUTS];
         vrs.iter().enumerate().all(|(i, &vr)| vr == vrs[0] + i as u32).then_some(vrs[0])
     })
+}
+
+/// Whether any of `values` differs from `bits` in any bit (one comparison of the two arrays'
+/// bytes).
+fn bits_differ(values: &[f64; CONTACT_INPUTS], bits: &[u64; CONTACT_INPUTS]) -> bool {
+    values.map(f64::to_bits) != *bits
 }
 
 /// The instantaneous output a step-averaged one reads before the first step.
@@ -222,21 +278,6 @@ impl JacobianCache {
         contact_row(&self.jacobian, key)
     }
 
-    /// [`JacobianCache::entry`] for all 26 inputs at once (the same arithmetic, without the
-    /// dispatch per entry: this runs for the 12 wrench rows at every new point).
-    fn columns(&self, row: &[f64; 24]) -> [f64; CONTACT_INPUTS] {
-        let mut out = [0.0; CONTACT_INPUTS];
-        for (segment, (out, row)) in out.chunks_exact_mut(13).zip(row.chunks_exact(12)).enumerate() {
-            let g = &self.quaternion[segment];
-            out[..3].copy_from_slice(&row[..3]);
-            for (j, o) in out[3..7].iter_mut().enumerate() {
-                *o = (0..3).map(|k| row[3 + k] * g[(k, j)]).sum();
-            }
-            out[7..].copy_from_slice(&row[6..]);
-        }
-        out
-    }
-
     /// ∂output/∂input for `row` and contact input `input` (0..26, the table's order: per
     /// segment position, orientation w..z, velocity, angular velocity).
     fn entry(&self, row: &[f64; 24], input: usize) -> f64 {
@@ -298,6 +339,9 @@ impl Engine {
     /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
     /// written) for anything else, a non-finite seed, or where the outputs are undefined.
     pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
+        if let Some(outcome) = self.wrench_derivatives_from_cache(unknowns, knowns, seed, values) {
+            return outcome;
+        }
         // Checked through the per-value-reference tables first: a master reading the Jacobian
         // column by column calls this once per input, and the variable table's lookups cost as
         // much as answering a column from the cached partials. The messages come from the
@@ -339,10 +383,7 @@ impl Engine {
             for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
                 *d = match table[vr as usize] {
                     Unknown::Wrench { mean: true, .. } | Unknown::Other { mean: true } if stepped => 0.0,
-                    Unknown::Wrench { row, .. } => {
-                        let row = &cache.wrenches[row];
-                        contact_seed().map(|(&i, &dv)| row[i] * dv).sum()
-                    }
+                    Unknown::Wrench { row, .. } => contact_seed().map(|(&i, &dv)| cache.wrenches[i][row] * dv).sum(),
                     Unknown::Other { .. } => match cache.row(instantaneous(variables()[vr as usize].key)) {
                         Some(row) => contact_seed().map(|(&i, &dv)| cache.entry(&row, i) * dv).sum(),
                         _ => 0.0,
@@ -358,19 +399,87 @@ impl Engine {
         Ok(())
     }
 
+    /// A request of segment-wrench unknowns in the contact mode answered straight from the
+    /// reused partials: a master reading the Jacobian column by column makes 25 of its 26 calls
+    /// at an unchanged point with the same unknowns, and the general path's checks and
+    /// bookkeeping cost several times the 12 products. The same numbers as the general path (the
+    /// same sums, in the same order). None: take the general path (it checks the request and
+    /// gives the messages; also before the first partials, for other unknowns, more than 4
+    /// knowns, or a derivative that overflows, which it names).
+    fn wrench_derivatives_from_cache(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Option<Result<(), EngineError>> {
+        // A master seeds one input (a column) or a few (paired seeds).
+        const MOST_KNOWNS: usize = 4;
+        if self.dynamics.is_some() || knowns.len() != seed.len() || unknowns.len() != values.len() || knowns.len() > MOST_KNOWNS {
+            return None;
+        }
+        // The seed on the contact inputs, by input index (the other inputs move no contact output).
+        let mut columns = [(0, 0.0); MOST_KNOWNS];
+        let mut count = 0;
+        for (&vr, &dv) in knowns.iter().zip(seed) {
+            let i = input_index(vr).filter(|_| dv.is_finite())?;
+            if i < CONTACT_INPUTS {
+                columns[count] = (i, dv);
+                count += 1;
+            }
+        }
+        let columns = &columns[..count];
+        let stepped = self.step_mean.is_some();
+        if !self.jacobian_cache.as_deref_mut()?.request.decode(unknowns, stepped) {
+            return None;
+        }
+        if let Err(e) = self.result() {
+            return Some(Err(e));
+        }
+        // At a new point the segment Jacobians are computed here (the general path would too).
+        if !self.jacobian_cache.as_deref().is_some_and(|c| self.partials_hold(c)) {
+            if let Err(e) = self.contact_jacobian(false) {
+                return Some(Err(e));
+            }
+        }
+        let cache = self.jacobian_cache.as_deref()?;
+        let mut out = [0.0; MOST_WRENCHES];
+        let mut finite = true;
+        let rows = cache.request.rows();
+        if let &[(i, dv)] = columns {
+            // One known (a column): the sum of one product is that product, bit for bit.
+            let column = &cache.wrenches[i];
+            for (d, &row) in out.iter_mut().zip(rows) {
+                *d = column.get(row).map_or(0.0, |w| w * dv);
+                finite &= d.is_finite();
+            }
+        } else {
+            for (d, &row) in out.iter_mut().zip(rows) {
+                *d = if row < 12 { columns.iter().map(|&(i, dv)| cache.wrenches[i][row] * dv).sum() } else { 0.0 };
+                finite &= d.is_finite();
+            }
+        }
+        if !finite {
+            return None;
+        }
+        let out = &out[..unknowns.len()];
+        values.copy_from_slice(out);
+        Some(Ok(()))
+    }
+
+    /// Whether `cache` holds the partials of the current point: the same evaluation, inputs
+    /// and (stateful law) contact state.
+    fn partials_hold(&self, cache: &JacobianCache) -> bool {
+        let stateful = self.model.as_ref().is_some_and(|m| m.friction_law.is_stateful());
+        let moved = match contact_inputs_from() {
+            Some(first) => bits_differ(self.store.reals_from(first, CONTACT_INPUTS).try_into().expect("26 inputs"), &cache.inputs),
+            None => bits_differ(&std::array::from_fn(|i| self.store.real_at(inputs().vrs[i])), &cache.inputs),
+        };
+        cache.evaluation == self.evaluations && !moved && cache.state.as_ref() == stateful.then_some(&self.contact_state)
+    }
+
     /// The contact partials at the current point, computed again only when inputs, parameters
     /// or contact state changed since; those of every output only when `full` is asked for.
+    // Not inlined: its frame (the partials built in place) would make every call pay for it.
+    #[inline(never)]
     fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
-        let model = self.model.as_ref().expect("built by result");
         let vrs = &inputs().vrs;
-        let stateful = model.friction_law.is_stateful();
-        let same_inputs = |c: &JacobianCache| match contact_inputs_from() {
-            Some(first) => self.store.reals_from(first, CONTACT_INPUTS).iter().zip(&c.inputs).all(|(x, &b)| x.to_bits() == b),
-            None => vrs[..CONTACT_INPUTS].iter().zip(&c.inputs).all(|(&vr, &b)| self.store.real_at(vr).to_bits() == b),
-        };
-        let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
-            c.evaluation == self.evaluations && same_inputs(c) && c.state.as_ref() == stateful.then_some(&self.contact_state)
-        });
+        let stateful = self.model.as_ref().expect("built by result").friction_law.is_stateful();
+        let fresh = self.jacobian_cache.as_deref().is_some_and(|c| self.partials_hold(c));
         if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
             return Ok(self.jacobian_cache.as_ref().expect("fresh"));
         }
@@ -388,8 +497,9 @@ impl Engine {
                 state,
                 jacobian: FootJacobian::default(),
                 quaternion: [SMatrix::zeros(); 2],
-                wrenches: [[0.0; CONTACT_INPUTS]; 12],
+                wrenches: [[0.0; 12]; CONTACT_INPUTS],
                 full: false,
+                request: WrenchRequest::EMPTY,
             })
         });
         if !fresh {
@@ -398,14 +508,26 @@ impl Engine {
             cache.state = state;
             cache.full = false;
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
+            // Over the raw inputs ([`JacobianCache::entry`]'s arithmetic for all 26 at once, zero
+            // for the other segment's inputs): this runs for the 12 rows at every new point.
             for (k, segment) in Segment::ALL.into_iter().enumerate() {
                 let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state.as_ref());
+                let g = &cache.quaternion[k];
+                for other in &mut cache.wrenches[13 * (1 - k)..13 * (2 - k)] {
+                    other[6 * k..6 * k + 6].fill(0.0);
+                }
+                let own = &mut cache.wrenches[13 * k..13 * k + 13];
                 for r in 0..6 {
-                    let mut row = [0.0; 24];
-                    for c in 0..12 {
-                        row[12 * k + c] = block[(r, c)];
+                    let row = 6 * k + r;
+                    for c in 0..3 {
+                        own[c][row] = block[(r, c)];
                     }
-                    cache.wrenches[6 * k + r] = cache.columns(&row);
+                    for j in 0..4 {
+                        own[3 + j][row] = (0..3).map(|m| block[(r, 3 + m)] * g[(m, j)]).sum();
+                    }
+                    for c in 6..12 {
+                        own[c + 1][row] = block[(r, c)];
+                    }
                 }
             }
         }
@@ -544,6 +666,59 @@ mod tests {
             column(&mut e);
             e.do_step(0.001, 0.001).unwrap();
             column(&mut e);
+        }
+    }
+
+    /// Segment wrenches alone take the short path from the kept partials: the general path's
+    /// numbers (asked for with another output, a request takes the general path), column by
+    /// column and with paired seeds, before and after a step (then the step means read 0) and
+    /// after the inputs move (then the short path computes the new partials).
+    #[test]
+    fn segment_wrenches_alone_read_the_general_paths_numbers() {
+        let mut wrenches = Vec::new();
+        for s in ["hindfoot", "toes"] {
+            for q in ["force", "moment", "mean_force", "mean_moment"] {
+                for a in ["x", "y", "z"] {
+                    wrenches.push(vr(&format!("{s}.{q}.{a}")));
+                }
+            }
+        }
+        let with_other: Vec<u32> = wrenches.iter().copied().chain([vr("grf.cop.x")]).collect();
+        let knowns = &inputs().vrs[..CONTACT_INPUTS];
+        for law in [3, 4] {
+            let mut e = Engine::new();
+            e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
+            e.setup_experiment(0.0, None).unwrap();
+            e.exit_initialization().unwrap();
+            let (y, vx) = (vr("hindfoot.position.y"), vr("hindfoot.velocity.x"));
+            e.set_reals(&[y, vr("toes.position.y"), vx], &[-0.01, 0.0, 0.05]).unwrap();
+            let compare = |e: &mut Engine, stepped: bool| {
+                for (j, &known) in knowns.iter().enumerate() {
+                    let paired = [known, knowns[(j + 13) % CONTACT_INPUTS]];
+                    for (k, seed) in [(&paired[..1], &[1.0][..]), (&paired[..], &[0.5, -2.0][..])] {
+                        let mut short = vec![f64::NAN; wrenches.len()];
+                        e.directional_derivative(&wrenches, k, seed, &mut short).unwrap();
+                        assert_eq!(e.jacobian_cache.as_ref().map(|c| c.request.count), Some(wrenches.len()), "the short path decoded the request");
+                        let mut general = vec![f64::NAN; with_other.len()];
+                        e.directional_derivative(&with_other, k, seed, &mut general).unwrap();
+                        assert_eq!(short[..], general[..wrenches.len()], "law {law}, knowns {k:?}");
+                        for segment in short.chunks(12) {
+                            // Before the first step a step mean reads the current value.
+                            let means: &[f64] = if stepped { &[0.0; 6] } else { &segment[..6] };
+                            assert_eq!(segment[6..], *means, "law {law}, knowns {k:?}: the step means");
+                        }
+                    }
+                }
+            };
+            // The first request computes the partials; the rest read them.
+            let mut column = [0.0; 1];
+            e.directional_derivative(&[vr("grf.force.y")], &[y], &[1.0], &mut column).unwrap();
+            compare(&mut e, false);
+            e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
+            e.do_step(0.0, 0.001).unwrap();
+            compare(&mut e, true);
+            e.set_reals(&[vx], &[0.04]).unwrap();
+            compare(&mut e, true);
         }
     }
 
