@@ -1,38 +1,22 @@
-//! The co-simulation engine of the contact mode: parameters and inputs in, contact result out,
-//! the contact state (friction anchors, contact set) carried through the master's steps.
-//!
-//! **Inside a step** (`do_step(t, h)`): the inputs over [t, t + h] are u(t) + u̇ (τ − t) with the
-//! slopes u̇ from [`Engine::set_input_derivatives`] (held where none were set). When nothing
-//! moves within the step (all slopes zero and no belt carrying friction anchors), the step is
-//! one evaluation at u(t), exactly as the master saw it. Otherwise the step is cut into
-//! n equal sub-steps (τ_j = t + h·j/n, never accumulated) and the model is evaluated at each,
-//! carrying the contact state from one to the next. n is chosen for the contact: sub-steps of
-//! at most `cosimulation.max_substep` (0.1 ms: the normal-force curve of a heel strike, ~20 ms,
-//! in hundreds of points), and with the elastic-anchor law short enough that every anchored
-//! sphere slips by at most a quarter of its stick range μ_k f_n / k per sub-step (0.6 mm at
-//! 200 N with the defaults), so that a stiffer tangential spring gets shorter sub-steps. The step-averaged outputs are the trapezoidal
-//! quadrature of the wrenches over these points divided by h (impulse / h); with held inputs
-//! they equal the wrenches at u(t). At the end, the inputs hold their extrapolated values
-//! u(t) + u̇ h and the outputs are those of the last evaluation.
-//!
-//! **Output derivatives** (order 1): central difference of the model along the current input
-//! slopes (and the belt's carrying of the anchors), ±[`OUTPUT_DERIVATIVE_STEP`] around the
-//! current point, from the committed contact state; zero where nothing moves and for the
-//! step-averaged outputs (constant between communication points).
+//! The co-simulation engine: the values of the table's variables, time, and the mode (contact
+//! or dynamics, `mode`) that turns the inputs into outputs. A communication step is a list of
+//! stages: the step checked against the FMU's time, the inputs over it (along their slopes),
+//! the mode's step (which commits its own state or changes nothing), then the common
+//! bookkeeping (the inputs' end values, the step means, time, the warning).
 
 use std::borrow::Borrow;
 use std::path::PathBuf;
-use std::sync::{Arc, OnceLock};
 
-use model_description::{Causality, DynamicsKey, Key, Segment, VariableType, Variability};
+use model_description::{Causality, DynamicsKey, Key, ModeChoice, VariableType};
 
-use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
-use crate::dynamics::{DriveSample, DynamicsSnapshot, FootOutputs};
+use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics};
 
-use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility, MobilityCache, RelativeVelocity};
-use super::dynamics_mode::{drive_sample, foot_model, is_dynamics, non_finite_output as non_finite_dynamics_output, output_real as dynamics_output, DynamicsMode, DRIVE_INPUTS};
+use super::contact_mode::ContactEvent;
+use super::directional::JacobianCache;
+use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
+use super::mode::{chosen, Mode, ModeSnapshot};
 use super::model_builder::contact_model;
-use super::outputs::{is_step_mean, non_finite_output, output_boolean, output_integer, output_real, Wrenches};
+use super::outputs::{is_step_mean, output_boolean, output_integer, output_real, Wrenches};
 use super::parameter_file::{resolve, ParameterFile};
 use super::variables::{variable, SetPhase, Settable};
 use super::{EngineError, VariableStore};
@@ -40,73 +24,36 @@ use super::{EngineError, VariableStore};
 /// Communication points closer than this (relative to max(1, |t|)) are the same point.
 pub const COMMUNICATION_POINT_TOLERANCE: f64 = 1e-9;
 
-/// Half-width of the central difference behind the output derivatives, s.
-pub const OUTPUT_DERIVATIVE_STEP: f64 = 1e-6;
-
-/// More sub-steps than this in one communication step is refused (a step of hours with
-/// moving inputs is a master's mistake, not a reason to hang).
-pub const MAX_SUBSTEPS: f64 = 1e6;
-
-/// A sphere touching down (`onset`) or lifting off, at the evaluation at `time`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactEvent {
-    pub time: f64,
-    /// 0-based (`sphere[sphere + 1]`).
-    pub sphere: usize,
-    pub onset: bool,
-}
-
 /// What an FMU state holds of an engine, from which [`Engine::restored`] rebuilds it.
 pub(super) struct RestoredParts<'a> {
     pub store: VariableStore,
     pub phase: SetPhase,
-    pub contact_state: ContactState,
     pub input_slopes: [f64; INPUT_COUNT],
     pub step_mean: Option<Wrenches>,
-    pub coupling_history: Option<CouplingHistory>,
     pub time: f64,
     pub stop_time: Option<f64>,
-    /// The dynamics mode's snapshot, and whether the outputs were integrated over the last step.
-    pub dynamics: Option<(&'a DynamicsSnapshot, bool)>,
+    pub mode: &'a ModeSnapshot,
 }
 
 #[derive(Debug, Clone)]
 pub struct Engine {
     pub(super) store: VariableStore,
     pub(super) phase: SetPhase,
-    /// Built from the parameters when first needed and at `exit_initialization`; rebuilt when a
-    /// tunable parameter changes.
-    pub(super) model: Option<ContactModel>,
-    /// The contact state at the current communication point, committed by `do_step`.
-    pub(super) contact_state: ContactState,
     /// du/dt of the Real inputs, in [`inputs()`] order (0: held).
     pub(super) input_slopes: [f64; INPUT_COUNT],
-    result: ContactResult,
-    pub(super) result_is_current: bool,
+    /// What turns the inputs into outputs, with its own state; the contact mode until
+    /// `exit_initialization` builds the chosen one.
+    pub(super) mode: Mode,
     /// The wrenches averaged over the last step; None before the first step.
     pub(super) step_mean: Option<Wrenches>,
-    /// What the mobility coupling needs of the last step (contact mode); None before the first.
-    pub(super) coupling_history: Option<CouplingHistory>,
-    mobility: MobilityCache,
     /// What the last `do_step` did not fully resolve (it went through): for `fmi2Warning`.
     step_warning: Option<String>,
-    contact_events: Vec<ContactEvent>,
     pub(super) time: f64,
     pub(super) stop_time: Option<f64>,
     /// The FMU's `resources/` directory: relative `parameters.file` paths start here.
     resource_dir: Option<PathBuf>,
-    // --- forward dynamics
-    /// The integrated chain (mode = dynamics), from `exit_initialization`.
-    pub(super) dynamics: Option<DynamicsMode>,
-    /// Its outputs for the current point and inputs (with `result`).
-    dynamics_outputs: Option<FootOutputs>,
-    /// Those outputs are the integrated state's own, from the last step (not re-attached to
-    /// inputs set since): what a saved state must reproduce.
-    pub(super) outputs_integrated: bool,
     /// The contact mode's partials at the point they were computed for (directional derivatives).
-    pub(super) jacobian_cache: Option<Box<super::directional::JacobianCache>>,
-    /// Counts the evaluations of `result` for new inputs or parameters (what the cache is keyed on).
-    pub(super) evaluations: u64,
+    pub(super) jacobian_cache: Option<Box<JacobianCache>>,
     /// Reused buffers of the directional derivatives (the knowns' input indices, the results
     /// before they are written): a master calls once per Jacobian column, and an allocation
     /// per call costs as much as answering it.
@@ -119,90 +66,31 @@ impl Default for Engine {
     }
 }
 
-/// Number of the table's Real inputs (13 kinematic values per segment for the contact mode, then
-/// the 15 driving values of the dynamics mode): the size of the engine's input arrays; checked
-/// against the table where the inputs are first listed.
-pub const INPUT_COUNT: usize = 41;
-
-/// The value references of the table's inputs, in its order, and the input index of every value
-/// reference.
-pub(super) struct Inputs {
-    pub(super) vrs: [u32; INPUT_COUNT],
-    index_of: Vec<Option<usize>>,
-}
-
-pub(super) fn inputs() -> &'static Inputs {
-    static INPUTS: OnceLock<Inputs> = OnceLock::new();
-    INPUTS.get_or_init(|| {
-        // The table's inputs, in its order (the FMU state stores the slopes in this order).
-        let vrs: [u32; INPUT_COUNT] = model_description::variables()
-            .iter()
-            .filter(|v| v.causality == Causality::Input)
-            .map(|v| v.value_reference)
-            .collect::<Vec<_>>()
-            .try_into()
-            .unwrap_or_else(|v: Vec<u32>| panic!("the table has {} inputs, INPUT_COUNT is {INPUT_COUNT}", v.len()));
-        let mut index_of = vec![None; model_description::variables().len()];
-        for (i, &vr) in vrs.iter().enumerate() {
-            index_of[vr as usize] = Some(i);
-        }
-        Inputs { vrs, index_of }
-    })
-}
-
-pub(super) fn input_index(vr: u32) -> Option<usize> {
-    inputs().index_of.get(vr as usize).copied().flatten()
-}
-
-/// Segment kinematics from the raw input components; the quaternion is normalised here.
-pub fn segment_kinematics(
-    segment: &str,
-    position: [f64; 3],
-    orientation_wxyz: [f64; 4],
-    velocity: [f64; 3],
-    angular_velocity: [f64; 3],
-) -> Result<SegmentKinematics, EngineError> {
-    let [w, x, y, z] = orientation_wxyz;
-    let q = nalgebra::Quaternion::new(w, x, y, z);
-    let norm = q.norm();
-    if !(norm > 1e-9) {
-        return Err(EngineError::new(format!(
-            "{segment}.orientation = ({w}, {x}, {y}, {z}) has zero norm: a unit quaternion (w, x, y, z) is required"
-        )));
-    }
-    Ok(SegmentKinematics {
-        position: Vec3::from(position),
-        orientation: Quaternion::from_quaternion(q),
-        velocity: Vec3::from(velocity),
-        angular_velocity: Vec3::from(angular_velocity),
-    })
-}
-
 impl Engine {
     pub fn new() -> Self {
         Engine {
             store: VariableStore::from_start_values(),
             phase: SetPhase::Configuring,
-            model: None,
-            contact_state: ContactState::default(),
             input_slopes: [0.0; INPUT_COUNT],
-            result: ContactResult::default(),
-            result_is_current: false,
+            mode: Mode::default(),
             step_mean: None,
-            coupling_history: None,
-            mobility: MobilityCache::default(),
             step_warning: None,
-            contact_events: Vec::new(),
             time: 0.0,
             stop_time: None,
             resource_dir: None,
-            dynamics: None,
-            dynamics_outputs: None,
-            outputs_integrated: false,
             jacobian_cache: None,
-            evaluations: 0,
             directional_scratch: (Vec::new(), Vec::new()),
         }
+    }
+
+    /// The mode this instance runs: the one place it is chosen (from the `mode` parameter).
+    fn mode_kind(&self) -> ModeChoice {
+        chosen(&self.store)
+    }
+
+    /// The inputs at the current point, as the mode reads them.
+    pub(super) fn point(&self) -> InputPoint<'_> {
+        InputPoint { store: &self.store, slopes: &self.input_slopes }
     }
 
     /// Where relative `parameters.file` paths are resolved (the FMU's `resources/`).
@@ -213,23 +101,13 @@ impl Engine {
     /// An engine with these values, rebuilt from them (the model is built again from the
     /// parameters); used when an FMU state is restored.
     pub(super) fn restored(parts: RestoredParts) -> Result<Engine, EngineError> {
-        let RestoredParts { store, phase, contact_state, input_slopes, step_mean, coupling_history, time, stop_time, dynamics } = parts;
+        let RestoredParts { store, phase, input_slopes, step_mean, time, stop_time, mode } = parts;
         let model = match phase {
             SetPhase::Stepping => Some(contact_model(&store)?),
             SetPhase::Configuring => None,
         };
-        let (dynamics, outputs_integrated) = match (&model, dynamics) {
-            (Some(m), Some((snapshot, integrated))) => (Some(DynamicsMode::restored(&store, foot_model(&store, m.clone())?, snapshot)?), integrated),
-            (Some(_), None) if is_dynamics(&store) => return Err(EngineError::new("mode = dynamics but the state holds no dynamics state")),
-            _ => (None, false),
-        };
-        let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, coupling_history, time, stop_time, dynamics, ..Engine::new() };
-        if outputs_integrated {
-            // As saved: the outputs of the last step's end, not re-attached to the inputs.
-            engine.dynamics_outputs = Some(engine.dynamics.as_ref().expect("restored above").foot.outputs());
-            engine.result_is_current = true;
-            engine.outputs_integrated = true;
-        }
+        let mut engine = Engine { store, phase, input_slopes, step_mean, time, stop_time, ..Engine::new() };
+        engine.mode = Mode::restored(engine.mode_kind(), &engine.store, model, mode)?;
         Ok(engine)
     }
 
@@ -268,12 +146,12 @@ impl Engine {
 
     /// The contact state at the current communication point (friction anchors, contact set).
     pub fn contact_state(&self) -> &ContactState {
-        &self.contact_state
+        self.mode.contact_state()
     }
 
     /// The spheres that touched down or lifted off during the last `do_step`.
     pub fn contact_events(&self) -> &[ContactEvent] {
-        &self.contact_events
+        self.mode.contact_events()
     }
 
     pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<(), EngineError> {
@@ -290,7 +168,8 @@ impl Engine {
         Ok(())
     }
 
-    /// Checks the parameters as a whole; afterwards only inputs and tunable parameters may change.
+    /// Checks the parameters as a whole and builds the mode; afterwards only inputs and tunable
+    /// parameters may change.
     pub fn exit_initialization(&mut self) -> Result<(), EngineError> {
         let model = contact_model(&self.store).map_err(|e| {
             let file = self.store.string(Key::ParametersFile);
@@ -300,23 +179,14 @@ impl Engine {
                 EngineError::new(format!("{} (with parameters.file = \"{file}\")", e.message))
             }
         })?;
-        self.mobility()?;
-        // --- the chain starts from the inputs at the start time.
-        if is_dynamics(&self.store) {
-            let sample = self.drive_sample()?;
-            self.dynamics = Some(DynamicsMode::start(&self.store, foot_model(&self.store, model.clone())?, self.time, &sample)?);
-        }
-        self.model = Some(model);
+        self.mode = Mode::build(self.mode_kind(), &self.store, model, self.time, self.point())?;
         self.phase = SetPhase::Stepping;
         Ok(())
     }
 
     /// The contact model the current parameters describe.
     pub fn contact_model(&mut self) -> Result<&ContactModel, EngineError> {
-        if self.model.is_none() {
-            self.model = Some(contact_model(&self.store)?);
-        }
-        Ok(self.model.as_ref().expect("built above"))
+        self.mode.contact_model(&self.store)
     }
 
     /// Sets several values at once, all or nothing: every value is checked before any is
@@ -336,30 +206,19 @@ impl Engine {
             parameters |= v.causality == Causality::Parameter && !matches!(v.key, Key::CouplingMobility(..));
             previous.push((vr, T::read(&self.store, vr)));
         }
-        let (slopes, was_current) = (self.input_slopes, self.result_is_current);
+        let (slopes, was_fresh) = (self.input_slopes, self.mode.is_fresh());
         for (&vr, value) in vrs.iter().zip(values) {
             T::write(&mut self.store, vr, value);
             self.hold(vr);
         }
-        self.result_is_current = false;
+        self.mode.set_fresh(false);
         if !parameters {
             return Ok(());
         }
         match self.phase {
-            SetPhase::Configuring => {
-                self.model = None;
-                Ok(())
-            }
-            SetPhase::Stepping => match contact_model(&self.store).and_then(|model| {
-                if let Some(d) = self.dynamics.as_mut() {
-                    d.set_contact(model.clone())?;
-                }
-                Ok(model)
-            }) {
-                Ok(model) => {
-                    self.model = Some(model);
-                    Ok(())
-                }
+            SetPhase::Configuring => self.mode.set_contact_model(None),
+            SetPhase::Stepping => match contact_model(&self.store).and_then(|model| self.mode.set_contact_model(Some(model))) {
+                Ok(()) => Ok(()),
                 Err(e) => {
                     for (vr, old) in previous.into_iter().rev() {
                         T::write(&mut self.store, vr, old.borrow());
@@ -367,7 +226,7 @@ impl Engine {
                     // Nothing changed: the outputs stay those computed before (in the dynamics
                     // mode the last step's, which a recomputation would re-attach).
                     self.input_slopes = slopes;
-                    self.result_is_current = was_current;
+                    self.mode.set_fresh(was_fresh);
                     Err(e)
                 }
             },
@@ -391,7 +250,7 @@ impl Engine {
                 self.store.put_real(vr, value);
                 self.hold(vr);
             }
-            self.result_is_current = false;
+            self.mode.set_fresh(false);
             return Ok(());
         }
         let values: Vec<&f64> = values.iter().collect();
@@ -461,113 +320,8 @@ impl Engine {
         }
         // In the dynamics mode the slopes of the speeds are the driven accelerations, which
         // the knee load at the current point depends on.
-        self.result_is_current = false;
+        self.mode.set_fresh(false);
         Ok(())
-    }
-
-    fn has_slopes(&self) -> bool {
-        self.input_slopes.iter().any(|&s| s != 0.0)
-    }
-
-    /// The kinematics at `tau` after the current point, along the input slopes.
-    fn kinematics_at(&self, tau: f64) -> Result<FootKinematics, EngineError> {
-        let vrs = &inputs().vrs;
-        let value = |i: usize| {
-            let u = self.store.real_at(vrs[i]);
-            if tau == 0.0 {
-                u
-            } else {
-                u + self.input_slopes[i] * tau
-            }
-        };
-        let segment = |offset: usize, name: &str| {
-            let x = |k: usize| value(offset + k);
-            segment_kinematics(
-                name,
-                [x(0), x(1), x(2)],
-                [x(3), x(4), x(5), x(6)],
-                [x(7), x(8), x(9)],
-                [x(10), x(11), x(12)],
-            )
-        };
-        Ok(FootKinematics { hindfoot: segment(0, Segment::Hindfoot.name())?, toes: segment(13, Segment::Toes.name())? })
-    }
-
-    pub fn foot_kinematics(&self) -> Result<FootKinematics, EngineError> {
-        self.kinematics_at(0.0)
-    }
-
-    /// Whether the state or the inputs change within a step (then it is sub-stepped).
-    fn moves_within_step(&self, model: &ContactModel) -> bool {
-        self.has_slopes() || (model.friction_law.is_stateful() && model.floor.belt_velocity != Vec3::zeros())
-    }
-
-    /// The model evaluated `tau` after the current point (inputs along their slopes, anchors
-    /// carried by the belt) from the committed state, which is left unchanged.
-    fn trial(&self, model: &ContactModel, tau: f64, result: &mut ContactResult) -> Result<(), EngineError> {
-        let kinematics = self.kinematics_at(tau)?;
-        if model.friction_law.is_stateful() {
-            let mut state = self.contact_state;
-            state.advance_floor(&model.floor, tau);
-            model.evaluate_stateful(&kinematics, &mut state, result);
-        } else {
-            model.evaluate_into(&kinematics, result);
-        }
-        Ok(())
-    }
-
-    /// The contact result for the current inputs and parameters (from the committed state).
-    pub fn result(&mut self) -> Result<&ContactResult, EngineError> {
-        if let Some(dynamics) = &self.dynamics {
-            // The dynamics mode's contact result is part of its outputs.
-            if !self.result_is_current {
-                let outputs = dynamics.outputs_for(&self.drive_sample()?)?;
-                self.check_dynamics_finite(&outputs)?;
-                self.dynamics_outputs = Some(outputs);
-                self.result_is_current = true;
-                self.outputs_integrated = false;
-            }
-            return Ok(&self.dynamics_outputs.as_ref().expect("computed with the result").contact);
-        }
-        if !self.result_is_current {
-            self.evaluations += 1;
-            self.contact_model()?;
-            let model = self.model.as_ref().expect("built above");
-            let mut result = std::mem::take(&mut self.result);
-            let outcome = self.trial(model, 0.0, &mut result).and_then(|()| self.check_finite(&result));
-            self.result = result;
-            outcome?;
-            self.result_is_current = true;
-        }
-        Ok(&self.result)
-    }
-
-    /// Inputs far outside a foot's range overflow the force laws: refused, never ±inf or NaN out.
-    pub(super) fn check_finite(&self, result: &ContactResult) -> Result<(), EngineError> {
-        let Some((name, value)) = non_finite_output(result) else { return Ok(()) };
-        let (input, x) = self.largest_input();
-        Err(EngineError::new(format!(
-            "{name} = {value:?}: the contact forces overflow for these inputs, far outside a foot's range (largest: {input} = {x:?})"
-        )))
-    }
-
-    /// The input of the largest magnitude (name, value), for overflow messages.
-    fn largest_input(&self) -> (&'static str, f64) {
-        inputs()
-            .vrs
-            .iter()
-            .map(|&vr| (model_description::variables()[vr as usize].name.as_str(), self.store.real_at(vr)))
-            .fold(("", 0.0_f64), |a, b| if b.1.abs() > a.1.abs() { b } else { a })
-    }
-
-    /// As [`Engine::check_finite`] for everything the dynamics mode outputs.
-    pub(super) fn check_dynamics_finite(&self, outputs: &FootOutputs) -> Result<(), EngineError> {
-        self.check_finite(&outputs.contact)?;
-        let Some((name, value)) = non_finite_dynamics_output(outputs) else { return Ok(()) };
-        let (input, x) = self.largest_input();
-        Err(EngineError::new(format!(
-            "{name} = {value:?}: the chain's loads overflow for these inputs, far outside a foot's range (largest: {input} = {x:?})"
-        )))
     }
 
     pub fn get_real(&mut self, vr: u32) -> Result<f64, EngineError> {
@@ -582,10 +336,7 @@ impl Engine {
             // The dynamics mode's outputs read 0 in the contact mode (where the inputs are
             // checked as for every output).
             self.result()?;
-            if self.dynamics.is_none() {
-                return Ok(0.0);
-            }
-            return Ok(dynamics_output(key, self.dynamics_outputs.as_ref().expect("computed with the result")));
+            return Ok(self.mode.dynamics_output(key));
         }
         if is_step_mean(v.key) {
             return match self.step_mean {
@@ -604,7 +355,7 @@ impl Engine {
         }
         if v.key == Key::Dynamics(DynamicsKey::Steps) {
             self.result()?;
-            return Ok(self.dynamics.as_ref().map_or(0, |d| d.foot.integrator.statistics.steps.min(i32::MAX as u64) as i32));
+            return Ok(self.mode.integrator_steps());
         }
         if v.causality == Causality::Output {
             Ok(output_integer(v.key, self.result()?))
@@ -653,60 +404,16 @@ impl Engine {
         }
         // No derivative where the output itself is undefined (a zero quaternion, an overflow).
         self.result()?;
-        if self.dynamics.is_some() {
-            return self.dynamics_output_derivatives(vrs, values);
-        }
-        let model = self.model.as_ref().expect("built by result");
-        let moving = self.moves_within_step(model);
-        let (mut ahead, mut behind) = (ContactResult::default(), ContactResult::default());
-        if moving {
-            self.trial(model, OUTPUT_DERIVATIVE_STEP, &mut ahead)?;
-            self.trial(model, -OUTPUT_DERIVATIVE_STEP, &mut behind)?;
-            self.check_finite(&ahead)?;
-            self.check_finite(&behind)?;
-        }
-        let mut derivatives = Vec::with_capacity(vrs.len());
-        for &vr in vrs {
-            let v = variable(vr)?;
-            // Step means are constant over a communication step: their rate is 0.
-            let d = if !moving || v.variability == Variability::Discrete || matches!(v.key, Key::Dynamics(_)) || is_step_mean(v.key) {
-                0.0
-            } else {
-                (output_real(v.key, &ahead) - output_real(v.key, &behind)) / (2.0 * OUTPUT_DERIVATIVE_STEP)
-            };
-            if !d.is_finite() {
-                return Err(EngineError::new(format!("the derivative of {} overflows ({d}) for these inputs and slopes", v.name)));
-            }
-            derivatives.push(d);
-        }
-        values.copy_from_slice(&derivatives);
-        Ok(())
+        self.mode.output_derivatives(InputPoint { store: &self.store, slopes: &self.input_slopes }, vrs, values)
     }
 
-    /// Sub-steps for a step of length `step` (0: one evaluation, nothing moves within it), from
-    /// `first`, the evaluation at its start: at most `cosimulation.max_substep` long, and with
-    /// the elastic-anchor law short enough that each anchored sphere slips by at most a quarter
-    /// of its stick range μ_k f_n / k per sub-step (a stiffer spring, a shorter sub-step).
-    fn substeps(&self, model: &ContactModel, step: f64, coupled: bool, first: &ContactResult) -> Result<usize, EngineError> {
-        if !coupled && !self.moves_within_step(model) {
-            return Ok(0);
-        }
-        let longest = self.store.real(Key::MaxSubstep);
-        let mut n = (step / longest).ceil();
-        if let FrictionLaw::ElasticAnchor(law) = model.friction_law {
-            for sphere in first.sphere_results().iter().filter(|s| s.normal_force > 0.0) {
-                let stick_range = law.kinetic_coefficient * sphere.normal_force / law.stiffness;
-                if stick_range > 0.0 {
-                    n = n.max((sphere.contact.slip_velocity.norm() * step / (0.25 * stick_range)).ceil());
-                }
-            }
-        }
-        if !(n <= MAX_SUBSTEPS) {
-            return Err(EngineError::new(format!(
-                "communicationStepSize = {step} needs {n:e} sub-steps of at most cosimulation.max_substep = {longest} s (inputs or friction anchors move within the step), more than {MAX_SUBSTEPS:e}: use shorter communication steps"
-            )));
-        }
-        Ok((n as usize).max(1))
+    /// The outputs for the current inputs and parameters (the mode's, from its committed state).
+    pub fn result(&mut self) -> Result<&ContactResult, EngineError> {
+        self.mode.outputs(InputPoint { store: &self.store, slopes: &self.input_slopes })
+    }
+
+    pub fn foot_kinematics(&self) -> Result<FootKinematics, EngineError> {
+        self.point().kinematics_at(0.0)
     }
 
     /// Advances from `current` (which must be the engine's time, within the tolerance) by `step`.
@@ -714,6 +421,24 @@ impl Engine {
     /// fails changes nothing.
     pub fn do_step(&mut self, current: f64, step: f64) -> Result<(), EngineError> {
         self.step_warning = None;
+        self.check_step(current, step)?;
+        let end_inputs = self.point().extrapolated(step)?;
+        let done = self.mode.step(InputPoint { store: &self.store, slopes: &self.input_slopes }, current, step)?;
+        // The inputs take their end-of-step values (held inputs keep theirs): the mode's outputs
+        // are those of its last evaluation, at those inputs.
+        if let Some(values) = end_inputs {
+            for (&vr, value) in inputs().vrs.iter().zip(values) {
+                self.store.put_real(vr, value);
+            }
+        }
+        self.step_mean = Some(done.mean);
+        self.step_warning = done.warning;
+        self.time = current + step;
+        Ok(())
+    }
+
+    /// A step from `current` by `step` must start at the FMU's time and end by the stop time.
+    fn check_step(&self, current: f64, step: f64) -> Result<(), EngineError> {
         if !current.is_finite() {
             return Err(EngineError::new(format!("currentCommunicationPoint = {current} is not a finite number")));
         }
@@ -734,310 +459,14 @@ impl Engine {
                 )));
             }
         }
-        let end_inputs = self.extrapolated_inputs(step)?;
-        self.contact_model()?;
-        let mobility = self.mobility()?;
-        if self.dynamics.is_some() {
-            return self.dynamics_step(current, step, end_inputs);
-        }
-        let start = self.foot_kinematics()?;
-        self.result_is_current = false;
-        self.contact_events.clear();
-        let mut events = std::mem::take(&mut self.contact_events);
-        let mut result = std::mem::take(&mut self.result);
-        let outcome = match &mobility {
-            None => self.integrate(current, step, &mut result, &mut events).map(|(state, mean)| (state, mean, None, None)),
-            Some(mobility) => self.coupled_integrate(mobility, &start, current, step, &mut result, &mut events),
-        };
-        self.result = result;
-        self.contact_events = events;
-        let (state, mean, warning, other) = match outcome {
-            Ok(x) => x,
-            Err(e) => {
-                self.contact_events.clear();
-                return Err(e);
-            }
-        };
-        self.step_warning = warning;
-        self.contact_state = state;
-        self.step_mean = Some(mean);
-        self.coupling_history = Some(CouplingHistory::new(&start, step, segment_wrenches(&mean), other));
-        self.finish_step(current, step, end_inputs);
         Ok(())
-    }
-
-    /// The host's interface mobility (None: all zero, no coupling); only the contact mode
-    /// takes one.
-    fn mobility(&mut self) -> Result<Option<Arc<Mobility>>, EngineError> {
-        let mobility = self.mobility.get(&self.store)?;
-        if mobility.is_some() && is_dynamics(&self.store) {
-            return Err(EngineError::new(
-                "coupling.mobility is set (not all zero) but mode = dynamics: the mobility coupling is for mode = contact, whose inputs are the segments' poses",
-            ));
-        }
-        Ok(mobility)
-    }
-
-    /// A step of the contact mode with the mobility coupling (see `coupling`): the step
-    /// integrated along the host's predicted motion, with the step-mean wrench it is predicted
-    /// under.
-    fn coupled_integrate(
-        &self,
-        mobility: &Mobility,
-        start: &FootKinematics,
-        current: f64,
-        step: f64,
-        result: &mut ContactResult,
-        events: &mut Vec<ContactEvent>,
-    ) -> Result<(ContactState, Wrenches, Option<String>, Option<InterfaceVector>), EngineError> {
-        let model = self.model.as_ref().expect("built by do_step");
-        let state = model.friction_law.is_stateful().then_some(&self.contact_state);
-        let continued = self.coupling_history.filter(|h| h.continued_by(start));
-        let (reference, observed) = match continued {
-            Some(last) => {
-                let mut observed = (twist(start) - InterfaceVector::from(last.twist)) / last.step;
-                // Where the master gives a slope, its extrapolation is the host's prediction.
-                for (i, a) in observed.iter_mut().enumerate() {
-                    let (s, within) = (i / 6, i % 6);
-                    if self.input_slopes[13 * s + 7 + within] != 0.0 {
-                        *a = 0.0;
-                    }
-                }
-                (InterfaceVector::from(last.wrench), observed)
-            }
-            None => {
-                let wrench = |segment| model.segment_wrench(segment, start.segment(segment), state);
-                let (h, t) = (wrench(Segment::Hindfoot), wrench(Segment::Toes));
-                let at_start = InterfaceVector::from_iterator([h.force, h.moment, t.force, t.moment].iter().flat_map(|v| v.iter().copied()));
-                (at_start, InterfaceVector::zeros())
-            }
-        };
-        let mut problem = CoupledStep { mobility, reference, observed, trend: InterfaceVector::zeros(), step };
-        let other = continued.map(|_| problem.other());
-        // The host's other accelerations go half the way of their trend over the last two
-        // steps towards the middle of this one. Held at the last step's, the prediction lags by
-        // a step: in the full-body loop at 10 ms the push-off peaks came a step late and 150 N
-        // high. The whole way (the linear extrapolation) removes the lag but also doubles the
-        // step-to-step change of loads that react to the foot's motion (the rigid-foot host's
-        // ankle muscles and MTP hinge): that host blew up at 10 ms with it, not with half.
-        if let (Some(last), Some(now)) = (continued, other) {
-            if let Some(before) = last.other {
-                problem.trend = (now - InterfaceVector::from(before)) * (0.5 * 0.5 * (step + last.step) / last.step);
-            }
-        }
-        let mut contact = StepAlongMotion { engine: self, current, step, result, events, last: None };
-        let unresolved = problem.solve(&mut contact)?;
-        let (state, mean) = contact.last.expect("the coupling integrates the step at least once");
-        let warning = unresolved.map(|off| {
-            format!(
-                "the mobility coupling found no step-mean wrench fully consistent with the host's predicted motion over the step from t = {current} by {step} (the best is off by {off:.3e} N or N.m); the step holds that one: shorter communication steps resolve it"
-            )
-        });
-        Ok((state, mean, warning, other))
-    }
-
-    /// The bookkeeping of a step that went through: the inputs take their end-of-step values
-    /// (held inputs keep theirs), `result` (the last evaluation, at those inputs) is current,
-    /// and the time is the master's point plus the step.
-    fn finish_step(&mut self, current: f64, step: f64, end_inputs: Option<[f64; INPUT_COUNT]>) {
-        if let Some(values) = end_inputs {
-            for (&vr, value) in inputs().vrs.iter().zip(values) {
-                self.store.put_real(vr, value);
-            }
-        }
-        self.result_is_current = true;
-        self.time = current + step;
-    }
-
-    // --- forward dynamics
-    /// The driving inputs of the dynamics mode (the last [`DRIVE_INPUTS`] inputs) as a sample.
-    pub(super) fn drive_sample(&self) -> Result<DriveSample, EngineError> {
-        let first = INPUT_COUNT - DRIVE_INPUTS;
-        let values = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
-        let slopes = std::array::from_fn(|i| self.input_slopes[first + i]);
-        drive_sample(&values, &slopes)
-    }
-
-    /// Output derivatives of the dynamics mode: central differences ±[`OUTPUT_DERIVATIVE_STEP`]
-    /// along the motion (the driven bodies along the inputs' speeds and slopes, the toes along
-    /// their own rates; see [`crate::dynamics::FootDynamics::outputs_ahead`]).
-    fn dynamics_output_derivatives(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), EngineError> {
-        let sample = self.drive_sample()?;
-        let [behind, ahead] = self.dynamics.as_ref().expect("dynamics mode").outputs_around(&sample, OUTPUT_DERIVATIVE_STEP)?;
-        self.check_dynamics_finite(&ahead)?;
-        self.check_dynamics_finite(&behind)?;
-        let mut derivatives = Vec::with_capacity(vrs.len());
-        for &vr in vrs {
-            let v = variable(vr)?;
-            let value = |o: &FootOutputs| match v.key {
-                Key::Dynamics(key) => dynamics_output(key, o),
-                key => output_real(key, &o.contact),
-            };
-            let d = if v.variability == Variability::Discrete || is_step_mean(v.key) { 0.0 } else { (value(&ahead) - value(&behind)) / (2.0 * OUTPUT_DERIVATIVE_STEP) };
-            if !d.is_finite() {
-                return Err(EngineError::new(format!("the derivative of {} overflows ({d}) for these inputs and slopes", v.name)));
-            }
-            derivatives.push(d);
-        }
-        values.copy_from_slice(&derivatives);
-        Ok(())
-    }
-
-    /// A step of the dynamics mode (see `dynamics_mode`): the chain integrated from the inputs
-    /// at `current`; a step that fails changes nothing.
-    fn dynamics_step(&mut self, current: f64, step: f64, end_inputs: Option<[f64; INPUT_COUNT]>) -> Result<(), EngineError> {
-        let sample = self.drive_sample()?;
-        let dynamics = self.dynamics.as_mut().expect("dynamics mode");
-        let undo = dynamics.undo_point();
-        let stepped = dynamics.step(current, &sample, step).map(|mean| (mean, dynamics.foot.outputs()));
-        let checked = match stepped {
-            Ok((mean, outputs)) => self.check_dynamics_finite(&outputs).map(|()| (mean, outputs)),
-            Err(e) => {
-                let (input, x) = self.largest_input();
-                Err(EngineError::new(format!("{} (largest input: {input} = {x:?})", e.message)))
-            }
-        };
-        let (mean, outputs) = match checked {
-            Ok(x) => x,
-            Err(e) => {
-                self.dynamics.as_mut().expect("dynamics mode").undo(undo);
-                return Err(e);
-            }
-        };
-        self.step_mean = Some(mean);
-        self.dynamics_outputs = Some(outputs);
-        self.outputs_integrated = true;
-        self.contact_events.clear();
-        self.finish_step(current, step, end_inputs);
-        Ok(())
-    }
-
-    /// u(t) + u̇ h for every input, checked finite; None when all are held.
-    fn extrapolated_inputs(&self, step: f64) -> Result<Option<[f64; INPUT_COUNT]>, EngineError> {
-        if !self.has_slopes() {
-            return Ok(None);
-        }
-        let mut values = [0.0; INPUT_COUNT];
-        for (i, (&vr, out)) in inputs().vrs.iter().zip(values.iter_mut()).enumerate() {
-            *out = self.store.real_at(vr) + self.input_slopes[i] * step;
-            if !out.is_finite() {
-                let name = &variable(vr)?.name;
-                return Err(EngineError::new(format!(
-                    "{name} extrapolated over the step ({} + {} * {step}) is not a finite number",
-                    self.store.real_at(vr),
-                    self.input_slopes[i]
-                )));
-            }
-        }
-        Ok(Some(values))
-    }
-
-    /// The evaluations of one step (see the module documentation): the contact state at its end
-    /// and the mean wrenches; `result` ends as the last evaluation.
-    fn integrate(&self, current: f64, step: f64, result: &mut ContactResult, events: &mut Vec<ContactEvent>) -> Result<(ContactState, Wrenches), EngineError> {
-        let model = self.model.as_ref().expect("built by do_step");
-        let mut state = self.contact_state;
-        let mut evaluate = |tau: f64, state: &mut ContactState, result: &mut ContactResult| -> Result<(), EngineError> {
-            let kinematics = self.kinematics_at(tau)?;
-            let before = state.in_contact;
-            model.evaluate_stateful(&kinematics, state, result);
-            self.check_finite(result)?;
-            let changed = before ^ state.in_contact;
-            if changed != 0 {
-                for sphere in (0..model.spheres.len()).filter(|i| changed & (1 << i) != 0) {
-                    events.push(ContactEvent { time: current + tau, sphere, onset: state.in_contact & (1 << sphere) != 0 });
-                }
-            }
-            Ok(())
-        };
-        evaluate(0.0, &mut state, result)?;
-        let n = self.substeps(model, step, false, result)?;
-        if n == 0 {
-            return Ok((state, Wrenches::of(result)));
-        }
-        // Trapezoidal rule over the n + 1 evaluations: mean = (½F₀ + F₁ + … + ½Fₙ) / n.
-        let mut sum = Wrenches::default();
-        sum.add_scaled(&Wrenches::of(result), 0.5);
-        for j in 1..=n {
-            state.advance_floor(&model.floor, step / n as f64);
-            evaluate(step * (j as f64 / n as f64), &mut state, result)?;
-            sum.add_scaled(&Wrenches::of(result), if j == n { 0.5 } else { 1.0 });
-        }
-        Ok((state, sum.scaled(1.0 / n as f64)))
-    }
-
-    /// The evaluations of a coupled step (see `coupling`): as [`Engine::integrate`], with the
-    /// poses displaced by the constant acceleration `alpha` and the velocities given the
-    /// relative velocity that the contact's own force drives through the host's mobility
-    /// ([`RelativeVelocity`]). Also returns ∂(mean segment wrenches)/∂α.
-    fn integrate_coupled(
-        &self,
-        problem: &CoupledStep,
-        alpha: &InterfaceVector,
-        current: f64,
-        step: f64,
-        result: &mut ContactResult,
-        events: &mut Vec<ContactEvent>,
-    ) -> Result<(ContactState, Wrenches, InterfaceMatrix), EngineError> {
-        let model = self.model.as_ref().expect("built by do_step");
-        let stateful = model.friction_law.is_stateful();
-        let mut state = self.contact_state;
-        let mut relative = RelativeVelocity::new(problem);
-        let mut evaluate = |tau: f64, velocity: &InterfaceVector, state: &mut ContactState, result: &mut ContactResult| -> Result<FootKinematics, EngineError> {
-            let kinematics = moved(&self.kinematics_at(tau)?, alpha, tau, velocity);
-            let before = state.in_contact;
-            model.evaluate_stateful(&kinematics, state, result);
-            self.check_finite(result)?;
-            let changed = before ^ state.in_contact;
-            if changed != 0 {
-                for sphere in (0..model.spheres.len()).filter(|i| changed & (1 << i) != 0) {
-                    events.push(ContactEvent { time: current + tau, sphere, onset: state.in_contact & (1 << sphere) != 0 });
-                }
-            }
-            Ok(kinematics)
-        };
-        let mut kinematics = evaluate(0.0, &relative.velocity, &mut state, result)?;
-        let n = self.substeps(model, step, true, result)?;
-        let dt = step / n as f64;
-        let mut sum = Wrenches::default();
-        for j in 0..=n {
-            if j > 0 {
-                state.advance_floor(&model.floor, dt);
-                kinematics = evaluate(step * (j as f64 / n as f64), &relative.velocity, &mut state, result)?;
-            }
-            let weight = if j == 0 || j == n { 0.5 } else { 1.0 };
-            let wrenches = Wrenches::of(result);
-            sum.add_scaled(&wrenches, weight);
-            let slopes = contact_slopes(model, &kinematics, stateful.then_some(&state));
-            relative.advance(step * (j as f64 / n as f64), weight, &segment_wrenches(&wrenches), slopes, (j < n).then_some(dt))?;
-        }
-        Ok((state, sum.scaled(1.0 / n as f64), relative.mean_slope(n)))
-    }
-}
-
-/// A contact-mode step as the mobility coupling drives it.
-struct StepAlongMotion<'a> {
-    engine: &'a Engine,
-    current: f64,
-    step: f64,
-    result: &'a mut ContactResult,
-    events: &'a mut Vec<ContactEvent>,
-    /// The state and mean wrenches of the last pass.
-    last: Option<(ContactState, Wrenches)>,
-}
-
-impl CoupledContact for StepAlongMotion<'_> {
-    fn pass(&mut self, problem: &CoupledStep, alpha: &InterfaceVector) -> Result<(InterfaceVector, InterfaceMatrix), EngineError> {
-        self.events.clear();
-        let (state, mean, slope) = self.engine.integrate_coupled(problem, alpha, self.current, self.step, self.result, self.events)?;
-        self.last = Some((state, mean));
-        Ok((segment_wrenches(&mean), slope))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::inputs::segment_kinematics;
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()

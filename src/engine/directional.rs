@@ -28,8 +28,10 @@ use crate::contact::jacobian::{FootJacobian, Row12};
 use crate::contact::{ContactState, FootKinematics};
 use crate::dynamics::FootOutputs;
 
-use super::cosimulation::{input_index, inputs, Engine, INPUT_COUNT};
-use super::dynamics_mode::{drive_sample, output_real as dynamics_output, DRIVE_INPUTS};
+use super::cosimulation::Engine;
+use super::dynamics_mode::{check_outputs_finite, drive_sample, output_real as dynamics_output, DRIVE_INPUTS};
+use super::inputs::{input_index, inputs, INPUT_COUNT};
+use super::mode::Mode;
 use super::outputs::{is_step_mean, output_real};
 use super::variables::variable;
 use super::EngineError;
@@ -281,7 +283,7 @@ impl Engine {
         // No derivative where the outputs themselves are undefined (a zero quaternion, an overflow).
         self.result()?;
         let table = unknowns_table();
-        if self.dynamics.is_some() {
+        if let Mode::Dynamics(_) = self.mode {
             derivatives.copy_from_slice(&self.dynamics_directional(unknowns, known_inputs, seed)?);
         } else {
             let stepped = self.step_mean.is_some();
@@ -313,7 +315,8 @@ impl Engine {
     /// The contact partials at the current point, computed again only when inputs, parameters
     /// or contact state changed since; those of every output only when `full` is asked for.
     fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
-        let model = self.model.as_ref().expect("built by result");
+        let Mode::Contact(contact) = &self.mode else { unreachable!("the contact mode's partials") };
+        let model = contact.built_model();
         let vrs = &inputs().vrs;
         let stateful = model.friction_law.is_stateful();
         let same_inputs = |c: &JacobianCache| match contact_inputs_from() {
@@ -321,17 +324,16 @@ impl Engine {
             None => vrs[..CONTACT_INPUTS].iter().zip(&c.inputs).all(|(&vr, &b)| self.store.real_at(vr).to_bits() == b),
         };
         let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
-            c.evaluation == self.evaluations && same_inputs(c) && c.state.as_ref() == stateful.then_some(&self.contact_state)
+            c.evaluation == contact.evaluations && same_inputs(c) && c.state.as_ref() == stateful.then_some(&contact.state)
         });
         if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
             return Ok(self.jacobian_cache.as_ref().expect("fresh"));
         }
         let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
         let bits = raw.map(f64::to_bits);
-        let state = stateful.then_some(self.contact_state);
+        let state = stateful.then_some(contact.state);
         let kinematics: FootKinematics = self.foot_kinematics()?;
-        let model = self.model.as_ref().expect("built by result");
-        let evaluation = self.evaluations;
+        let evaluation = contact.evaluations;
         // Reused in place: the partials of 16 spheres are ~25 KB.
         let cache = self.jacobian_cache.get_or_insert_with(|| {
             Box::new(JacobianCache {
@@ -382,13 +384,13 @@ impl Engine {
             return Ok(vec![0.0; unknowns.len()]);
         }
         let h = DYNAMICS_DIFFERENCE_STEP / largest;
-        let dynamics = self.dynamics.as_ref().expect("dynamics mode");
+        let Mode::Dynamics(dynamics) = &self.mode else { unreachable!("the dynamics mode's derivatives") };
         let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
         let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.input_slopes[first + i]);
         let at = |sign: f64| -> Result<FootOutputs, EngineError> {
             let moved = std::array::from_fn(|i| values[i] + sign * h * direction[i]);
             let outputs = dynamics.outputs_for(&drive_sample(&moved, &slopes)?)?;
-            self.check_dynamics_finite(&outputs)?;
+            check_outputs_finite(self.point(), &outputs)?;
             Ok(outputs)
         };
         let (ahead, behind) = (at(1.0)?, at(-1.0)?);
@@ -415,7 +417,7 @@ impl Engine {
 mod tests {
     use super::*;
     use model_description::{output_depends_on_input, variables};
-    use crate::engine::cosimulation::RestoredParts;
+    use crate::engine::saved_state;
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -469,14 +471,14 @@ mod tests {
                 let unknowns = [vr("hindfoot.force.x"), vr("hindfoot.force.y"), vr("grf.cop.x")];
                 let mut d = [0.0; 3];
                 e.directional_derivative(&unknowns, &[y], &[1.0], &mut d).unwrap();
-                let fresh = Engine::restored(RestoredParts { store: e.store.clone(), phase: e.phase, contact_state: e.contact_state, input_slopes: e.input_slopes, step_mean: e.step_mean, coupling_history: e.coupling_history, time: e.time, stop_time: e.stop_time, dynamics: None }).unwrap();
+                let fresh = saved_state::decode(&saved_state::encode(e, 0)).unwrap().0;
                 let mut reference = [0.0; 3];
                 let mut fresh = fresh;
                 fresh.directional_derivative(&unknowns, &[y], &[1.0], &mut reference).unwrap();
                 assert_eq!(d, reference, "law {law}: the reused partials are those of a fresh instance");
                 // The wrenches alone come from the segment Jacobians: the same numbers.
                 let mut alone = [0.0; 2];
-                let mut fresh = Engine::restored(RestoredParts { store: e.store.clone(), phase: e.phase, contact_state: e.contact_state, input_slopes: e.input_slopes, step_mean: e.step_mean, coupling_history: e.coupling_history, time: e.time, stop_time: e.stop_time, dynamics: None }).unwrap();
+                let mut fresh = saved_state::decode(&saved_state::encode(e, 0)).unwrap().0;
                 fresh.directional_derivative(&unknowns[..2], &[y], &[1.0], &mut alone).unwrap();
                 for (a, b) in alone.iter().zip(&d) {
                     assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "law {law}: wrench alone {a} vs with the rest {b}");

@@ -11,18 +11,19 @@
 //! differently from the extrapolation of the last step), then integrated to t + h. Outputs
 //! are those of the state at the end of the step; the step-averaged outputs (`*.mean_*`) are
 //! the impulse over the step / h, by the trapezoidal rule over the integrator's accepted steps.
-use model_description::{Axis, ChainBody, DynamicsKey, FormulationChoice, InertiaPart, Key, ModeChoice, QuaternionPart, Segment};
+use model_description::{Axis, ChainBody, DynamicsKey, FormulationChoice, InertiaPart, Key, QuaternionPart, Segment, Variability};
 use nalgebra::Matrix3;
+use serde::{Deserialize, Serialize};
 
 use crate::contact::{ContactModel, SegmentKinematics, Vec3};
-use crate::dynamics::{DynamicsSnapshot, unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia, Statistics};
+use crate::dynamics::{DynamicsSnapshot, unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia};
 
-use super::outputs::Wrenches;
+use super::contact_mode::{StepDone, OUTPUT_DERIVATIVE_STEP};
+use super::coupling::MobilityCache;
+use super::inputs::InputPoint;
+use super::outputs::{is_step_mean, output_real as contact_output, Wrenches};
+use super::variables::variable;
 use super::{EngineError, VariableStore};
-
-pub fn is_dynamics(store: &VariableStore) -> bool {
-    matches!(store.choice(Key::Mode), Ok(ModeChoice::Dynamics))
-}
 
 fn value(store: &VariableStore, key: DynamicsKey) -> f64 {
     store.real(Key::Dynamics(key))
@@ -116,49 +117,141 @@ pub fn drive_sample(values: &[f64; DRIVE_INPUTS], slopes: &[f64; DRIVE_INPUTS]) 
     })
 }
 
-/// The integrated chain of an instance in dynamics mode.
+/// What an FMU state keeps of the dynamics mode: the integrated chain (the physics crate's
+/// snapshot) and whether the outputs were the last step's end, not yet re-attached to inputs set
+/// since (the restored instance gives the same).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DynamicsModeSnapshot {
+    /// Boxed: it is many times the contact mode's snapshot.
+    pub chain: Box<DynamicsSnapshot>,
+    pub outputs_integrated: bool,
+}
+
+/// The integrated chain of an instance in dynamics mode, and its outputs.
 #[derive(Debug, Clone)]
-pub struct DynamicsMode {
+pub struct DynamicsStage {
     pub foot: FootDynamics,
+    /// The outputs for the current point and inputs (when `fresh`).
+    outputs: Option<FootOutputs>,
+    /// `outputs` are those of the current inputs and parameters.
+    pub(super) fresh: bool,
+    /// Those outputs are the integrated state's own, from the last step (not re-attached to
+    /// inputs set since): what a saved state must reproduce.
+    integrated: bool,
+    /// The host's mobility, refused in this mode.
+    mobility: MobilityCache,
 }
 
 fn engine_error(e: crate::dynamics::DynamicsError) -> EngineError {
     EngineError::new(format!("mode = dynamics: {}", e.message))
 }
 
-impl DynamicsMode {
-    /// Starts at `time` with the toes at `mtp.start_angle` / `mtp.start_speed`.
-    pub fn start(store: &VariableStore, model: FootModel, time: f64, sample: &DriveSample) -> Result<Self, EngineError> {
-        let drive = Extrapolated { start: time, sample: *sample };
-        let foot = FootDynamics::new(model, time, &drive, value(store, DynamicsKey::MtpStartAngle), value(store, DynamicsKey::MtpStartSpeed)).map_err(engine_error)?;
-        Ok(DynamicsMode { foot })
+/// The mobility coupling is for the contact mode: a mobility set in this one is refused.
+fn refuse_mobility(cache: &mut MobilityCache, store: &VariableStore) -> Result<(), EngineError> {
+    if cache.get(store)?.is_some() {
+        return Err(EngineError::new(
+            "coupling.mobility is set (not all zero) but mode = dynamics: the mobility coupling is for mode = contact, whose inputs are the segments' poses",
+        ));
+    }
+    Ok(())
+}
+
+/// The driving inputs at the current point as a sample.
+fn sample_at(point: InputPoint) -> Result<DriveSample, EngineError> {
+    let (values, slopes) = point.last::<DRIVE_INPUTS>();
+    drive_sample(&values, &slopes)
+}
+
+/// As [`InputPoint::check_finite`] for everything the dynamics mode outputs.
+pub fn check_outputs_finite(point: InputPoint, outputs: &FootOutputs) -> Result<(), EngineError> {
+    point.check_finite(&outputs.contact)?;
+    let Some((name, value)) = non_finite_output(outputs) else { return Ok(()) };
+    let (input, x) = point.largest();
+    Err(EngineError::new(format!(
+        "{name} = {value:?}: the chain's loads overflow for these inputs, far outside a foot's range (largest: {input} = {x:?})"
+    )))
+}
+
+impl DynamicsStage {
+    fn new(foot: FootDynamics, mobility: MobilityCache) -> Self {
+        DynamicsStage { foot, outputs: None, fresh: false, integrated: false, mobility }
     }
 
-    /// Restores a saved state onto a chain built from the parameters.
-    pub fn restored(store: &VariableStore, model: FootModel, snapshot: &DynamicsSnapshot) -> Result<Self, EngineError> {
+    /// At `exit_initialization`: the chain on `contact`, started at `time` from the inputs
+    /// there with the toes at `mtp.start_angle` / `mtp.start_speed`.
+    pub fn build(store: &VariableStore, contact: ContactModel, time: f64, point: InputPoint) -> Result<Self, EngineError> {
+        let mut mobility = MobilityCache::default();
+        refuse_mobility(&mut mobility, store)?;
+        let sample = sample_at(point)?;
+        let foot = start(store, foot_model(store, contact)?, time, &sample)?;
+        Ok(DynamicsStage::new(foot, mobility))
+    }
+
+    /// Restores a saved state onto a chain built from the parameters and `contact`.
+    pub fn restored(store: &VariableStore, contact: ContactModel, snapshot: &DynamicsModeSnapshot) -> Result<Self, EngineError> {
         let sample = DriveSample::new(Vec3::zeros(), Vec3::zeros(), crate::contact::Quaternion::identity(), Vec3::zeros(), 0.0, 0.0);
-        let mut mode = DynamicsMode::start(store, model, snapshot.coordinates.time(), &sample)?;
-        mode.foot.restore(snapshot).map_err(engine_error)?;
-        Ok(mode)
+        let mut foot = start(store, foot_model(store, contact)?, snapshot.chain.coordinates.time(), &sample)?;
+        foot.restore(&snapshot.chain).map_err(engine_error)?;
+        let mut stage = DynamicsStage::new(foot, MobilityCache::default());
+        if snapshot.outputs_integrated {
+            // As saved: the outputs of the last step's end, not re-attached to the inputs.
+            stage.outputs = Some(stage.foot.outputs());
+            stage.fresh = true;
+            stage.integrated = true;
+        }
+        Ok(stage)
     }
 
-    pub fn snapshot(&self) -> DynamicsSnapshot {
-        self.foot.snapshot()
+    pub fn snapshot(&self) -> DynamicsModeSnapshot {
+        DynamicsModeSnapshot { chain: Box::new(self.foot.snapshot()), outputs_integrated: self.fresh && self.integrated }
     }
 
-    /// What a step changes, for undoing a step that failed.
-    pub fn undo_point(&self) -> (DynamicsSnapshot, Statistics) {
-        (self.foot.snapshot(), self.foot.integrator.statistics)
+    /// The outputs at the current point for the current inputs (the toes re-attached to the
+    /// driven hindfoot), computed when they are not current.
+    pub fn outputs(&mut self, point: InputPoint) -> Result<&FootOutputs, EngineError> {
+        if !self.fresh {
+            let outputs = self.outputs_for(&sample_at(point)?)?;
+            check_outputs_finite(point, &outputs)?;
+            self.outputs = Some(outputs);
+            self.fresh = true;
+            self.integrated = false;
+        }
+        Ok(self.current_outputs())
     }
 
-    pub fn undo(&mut self, (snapshot, statistics): (DynamicsSnapshot, Statistics)) {
-        self.foot.restore(&snapshot).expect("a snapshot of this instance's own model restores");
-        self.foot.integrator.statistics = statistics;
+    /// The outputs last computed (by [`DynamicsStage::outputs`] or a step).
+    pub fn current_outputs(&self) -> &FootOutputs {
+        self.outputs.as_ref().expect("computed with the outputs")
     }
 
-    /// The step from `start` (the current point) by `step` under the inputs `sample` there.
+    /// The step from `current` (the current point) by `step` under the inputs there: the chain
+    /// integrated, its outputs those of the end; a step that fails changes nothing.
+    pub fn step(&mut self, point: InputPoint, current: f64, step: f64) -> Result<StepDone, EngineError> {
+        refuse_mobility(&mut self.mobility, point.store)?;
+        let sample = sample_at(point)?;
+        let undo = (self.foot.snapshot(), self.foot.integrator.statistics);
+        let stepped = self.advance(current, &sample, step).map(|mean| (mean, self.foot.outputs()));
+        let checked = match stepped {
+            Ok((mean, outputs)) => check_outputs_finite(point, &outputs).map(|()| (mean, outputs)),
+            Err(e) => {
+                let (input, x) = point.largest();
+                Err(EngineError::new(format!("{} (largest input: {input} = {x:?})", e.message)))
+            }
+        };
+        let (mean, outputs) = checked.inspect_err(|_| {
+            let (snapshot, statistics) = &undo;
+            self.foot.restore(snapshot).expect("a snapshot of this instance's own model restores");
+            self.foot.integrator.statistics = *statistics;
+        })?;
+        self.outputs = Some(outputs);
+        self.fresh = true;
+        self.integrated = true;
+        Ok(StepDone { mean, warning: None })
+    }
+
+    /// Integrates from `start` (the current point) by `step` under the inputs `sample` there.
     /// Returns the mean wrenches over the step (impulse / h, trapezoidal over the internal steps).
-    pub fn step(&mut self, start: f64, sample: &DriveSample, step: f64) -> Result<Wrenches, EngineError> {
+    fn advance(&mut self, start: f64, sample: &DriveSample, step: f64) -> Result<Wrenches, EngineError> {
         let drive = Extrapolated { start, sample: *sample };
         self.foot.reattach(&drive).map_err(engine_error)?;
         let mut previous = Wrenches::of(self.foot.contact());
@@ -192,12 +285,48 @@ impl DynamicsMode {
         Ok([foot.outputs_ahead(&drive, -tau), foot.outputs_ahead(&drive, tau)])
     }
 
+    /// Output derivatives of the (checked) Real outputs `vrs`: central differences
+    /// ±[`OUTPUT_DERIVATIVE_STEP`] along the motion (the driven bodies along the inputs' speeds
+    /// and slopes, the toes along their own rates; see
+    /// [`crate::dynamics::FootDynamics::outputs_ahead`]).
+    pub fn output_derivatives(&self, point: InputPoint, vrs: &[u32], values: &mut [f64]) -> Result<(), EngineError> {
+        let [behind, ahead] = self.outputs_around(&sample_at(point)?, OUTPUT_DERIVATIVE_STEP)?;
+        check_outputs_finite(point, &ahead)?;
+        check_outputs_finite(point, &behind)?;
+        let mut derivatives = Vec::with_capacity(vrs.len());
+        for &vr in vrs {
+            let v = variable(vr)?;
+            let value = |o: &FootOutputs| match v.key {
+                Key::Dynamics(key) => output_real(key, o),
+                key => contact_output(key, &o.contact),
+            };
+            let d = if v.variability == Variability::Discrete || is_step_mean(v.key) { 0.0 } else { (value(&ahead) - value(&behind)) / (2.0 * OUTPUT_DERIVATIVE_STEP) };
+            if !d.is_finite() {
+                return Err(EngineError::new(format!("the derivative of {} overflows ({d}) for these inputs and slopes", v.name)));
+            }
+            derivatives.push(d);
+        }
+        values.copy_from_slice(&derivatives);
+        Ok(())
+    }
+
     /// Replaces the contact model (a tunable contact parameter changed).
     pub fn set_contact(&mut self, contact: ContactModel) -> Result<(), EngineError> {
         let model = FootModel::new(self.foot.model.parameters.clone(), contact).map_err(engine_error)?;
         self.foot.model = model.into();
         Ok(())
     }
+
+    /// The integrator's accepted steps so far, as the Integer output reads them.
+    pub fn steps(&self) -> i32 {
+        self.foot.integrator.statistics.steps.min(i32::MAX as u64) as i32
+    }
+}
+
+/// The chain started at `time` with the toes at `mtp.start_angle` / `mtp.start_speed`.
+fn start(store: &VariableStore, model: FootModel, time: f64, sample: &DriveSample) -> Result<FootDynamics, EngineError> {
+    let drive = Extrapolated { start: time, sample: *sample };
+    FootDynamics::new(model, time, &drive, value(store, DynamicsKey::MtpStartAngle), value(store, DynamicsKey::MtpStartSpeed)).map_err(engine_error)
 }
 
 /// The first Real output of the dynamics mode's own (not the contact's) that is not a finite

@@ -2,21 +2,24 @@
 //! they describe, the contact result, and time. The `fmi2` layer translates C calls into calls
 //! of [`Engine`]; tools use [`ParameterSet`] to get the same model without the FMU.
 
+mod contact_mode;
 mod cosimulation;
 pub mod coupling;
 mod directional;
 // --- forward dynamics
 mod dynamics_mode;
 mod error;
+mod inputs;
+mod mode;
 pub mod model_builder;
 mod outputs;
 pub mod parameter_file;
 pub mod saved_state;
 mod variables;
 
-pub use cosimulation::{
-    segment_kinematics, ContactEvent, Engine, COMMUNICATION_POINT_TOLERANCE, INPUT_COUNT, MAX_SUBSTEPS, OUTPUT_DERIVATIVE_STEP,
-};
+pub use contact_mode::{ContactEvent, MAX_SUBSTEPS, OUTPUT_DERIVATIVE_STEP};
+pub use cosimulation::{Engine, COMMUNICATION_POINT_TOLERANCE};
+pub use inputs::{segment_kinematics, INPUT_COUNT};
 pub use error::EngineError;
 pub use outputs::{output_real, Wrenches};
 pub use parameter_file::{parameter_value, ParameterFile};

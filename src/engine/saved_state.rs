@@ -2,16 +2,17 @@
 //!
 //! A saved state is everything an instance carries besides what it rebuilds: the values of all
 //! parameters and inputs, the input slopes, the time and stop time, whether it is initialised,
-//! the step-averaged outputs of the last step, what the mobility coupling keeps of it, and the
-//! mode's own state. The contact model is
-//! rebuilt from the parameters, so a restored instance continues bit-identically.
+//! the step-averaged outputs of the last step, and the mode's own state (its snapshot: the
+//! contact mode's friction anchors, contact set and what the mobility coupling keeps of the last
+//! step; the dynamics mode's integrated chain). The contact model is rebuilt from the
+//! parameters, so a restored instance continues bit-identically.
 //!
-//! # Byte format, version 5 (all integers little-endian)
+//! # Byte format, version 6 (all integers little-endian)
 //!
 //! | offset | size | field |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `FCSTATE` + NUL |
-//! | 8 | 2 | format version (5) |
+//! | 8 | 2 | format version (6) |
 //! | 10 | 1 | lifecycle tag of the caller (the `fmi2` layer stores its state-machine state) |
 //! | 11 | 1 | reserved, 0 |
 //! | 12 | 4 | body length L |
@@ -20,17 +21,20 @@
 //! | 54 + L | 4 | CRC-32 (IEEE) of bytes 0 .. 54 + L |
 //!
 //! Decoding checks, in this order, and names what failed: length, magic, version, length
-//! field, checksum, GUID, body, every value of the dynamics chain finite, then every value as
-//! if it were set (finite, bounds, enumeration items) and, for an initialised state, the model
+//! field, checksum, GUID, body, every value of the mode's snapshot finite (anchors, coupling
+//! history, dynamics chain), then every value as if it were set (finite, bounds, enumeration
+//! items), the input slopes, time and step means and, for an initialised state, the model
 //! built from the parameters and (dynamics mode) that the chain fits it: the model's
 //! formulation, as many coordinates and multipliers as it has, a unit shank orientation, a
-//! step > 0.
+//! step > 0, and that the saved mode is the instance's.
 //!
 //! # The body
 //!
-//! The body is a common part and a **mode-tagged** part: [`Mode`] is an enum, encoded by
-//! postcard as its variant index followed by the variant's fields. The dynamics variant holds the
-//! physics crate's `DynamicsSnapshot` as serde encodes it: the coordinates (themselves tagged by
+//! The body is a common part and a **mode-tagged** part: the mode's snapshot (`ModeSnapshot`) is
+//! an enum, encoded by postcard as its variant index followed by the variant's fields, each the
+//! mode's own serde type. The contact variant holds the contact state (16 anchors and the
+//! contact-set bits) and the coupling history; the dynamics variant holds the physics crate's
+//! `DynamicsSnapshot` as serde encodes it: the coordinates (themselves tagged by
 //! formulation: natural q, q̇, q̈ and multipliers as length-prefixed vectors, or the minimal
 //! formulation's MTP angle, speed, acceleration, Newton stiffness and drive sample), the two
 //! friction-anchor sets, the step size, the dissipated totals and the last powers.
@@ -44,11 +48,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{Anchor, ContactState, MAX_SPHERES};
-use crate::dynamics::DynamicsSnapshot;
-
-use super::coupling::CouplingHistory;
-use super::cosimulation::{RestoredParts, INPUT_COUNT};
+use super::cosimulation::RestoredParts;
+use super::inputs::INPUT_COUNT;
+use super::mode::ModeSnapshot;
 use super::outputs::Wrenches;
 use super::variables::StoredValues;
 use super::{Engine, EngineError, SetPhase, VariableStore};
@@ -57,8 +59,10 @@ pub const MAGIC: [u8; 8] = *b"FCSTATE\0";
 /// 2: the dynamics variant carries `outputs_integrated` (and its chain the minimal
 /// formulation's state); 3: the common part carries the mobility coupling's history; 4: that
 /// history carries the host's other accelerations it measured; 5: the dynamics chain is the
-/// snapshot's serde encoding instead of flat values. Other versions are refused by name.
-pub const FORMAT_VERSION: u16 = 5;
+/// snapshot's serde encoding instead of flat values; 6: the body's mode part is the mode's own
+/// snapshot (the coupling history moved into the contact mode's, the dynamics mode's no longer
+/// carries an unused contact state). Other versions are refused by name.
+pub const FORMAT_VERSION: u16 = 6;
 const GUID_LEN: usize = 38;
 const HEADER_LEN: usize = 16 + GUID_LEN;
 const CRC_LEN: usize = 4;
@@ -67,7 +71,7 @@ const CRC_LEN: usize = 4;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Body {
     common: Common,
-    mode: Mode,
+    mode: ModeSnapshot,
 }
 
 /// What every mode carries.
@@ -81,27 +85,6 @@ struct Common {
     /// du/dt of the Real inputs, in the engine's input order.
     input_slopes: Vec<f64>,
     step_mean: Option<Wrenches>,
-    coupling: Option<CouplingHistory>,
-}
-
-/// The mode-specific state. New modes append variants (see the module documentation).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-enum Mode {
-    /// Segment poses in: the friction anchors and the contact set of the last evaluation.
-    Contact(ContactModeState),
-    // --- forward dynamics
-    /// Knee, shank and ankle in: the contact state and the integrated chain (see the module
-    /// documentation; boxed, as it is many times the contact variant's size).
-    /// `outputs_integrated`: the outputs were the last step's end (not yet re-attached to
-    /// inputs set since); the restored instance gives the same.
-    Dynamics { contact: ContactModeState, chain: Box<DynamicsSnapshot>, outputs_integrated: bool },
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct ContactModeState {
-    /// One per sphere slot (MAX_SPHERES).
-    anchors: Vec<Anchor>,
-    in_contact: u32,
 }
 
 fn guid() -> &'static str {
@@ -123,15 +106,8 @@ pub fn encode(engine: &Engine, lifecycle: u8) -> Vec<u8> {
             values: engine.store.stored_values(),
             input_slopes: engine.input_slopes.to_vec(),
             step_mean: engine.step_mean,
-            coupling: engine.coupling_history,
         },
-        mode: {
-            let contact = ContactModeState { anchors: engine.contact_state.anchors.to_vec(), in_contact: engine.contact_state.in_contact };
-            match &engine.dynamics {
-                None => Mode::Contact(contact),
-                Some(d) => Mode::Dynamics { contact, chain: Box::new(d.snapshot()), outputs_integrated: engine.result_is_current && engine.outputs_integrated },
-            }
-        },
+        mode: engine.mode.snapshot(),
     };
     let body = postcard::to_allocvec(&body).expect("plain data always encodes");
     let mut bytes = Vec::with_capacity(HEADER_LEN + body.len() + CRC_LEN);
@@ -186,12 +162,24 @@ pub fn decode(bytes: &[u8]) -> Result<(Engine, u8), EngineError> {
 
 fn engine_from(body: Body) -> Result<Engine, EngineError> {
     let Body { common, mode } = body;
-    let (contact, chain) = match mode {
-        Mode::Contact(contact) => (contact, None),
-        Mode::Dynamics { contact, chain, outputs_integrated } => (contact, Some((chain, outputs_integrated))),
-    };
-    if chain.as_ref().is_some_and(|(snapshot, _)| !snapshot.is_finite()) {
-        return Err(error("a value of the dynamics state is not finite"));
+    match &mode {
+        ModeSnapshot::Contact(contact) => {
+            if contact.state.anchors.iter().any(|a| a.point.iter().any(|x| !x.is_finite())) {
+                return Err(error("an anchor point is not finite"));
+            }
+            let history_valid = contact.coupling.is_none_or(|h| {
+                let values = h.twist.iter().chain(&h.wrench).chain(h.positions.iter().flatten()).chain(h.orientations.iter().flatten());
+                h.step > 0.0 && h.step.is_finite() && values.copied().all(f64::is_finite)
+            });
+            if !history_valid {
+                return Err(error("the mobility coupling's history is not finite"));
+            }
+        }
+        ModeSnapshot::Dynamics(dynamics) => {
+            if !dynamics.chain.is_finite() {
+                return Err(error("a value of the dynamics state is not finite"));
+            }
+        }
     }
     let store = VariableStore::from_stored_values(&common.values).map_err(|e| error(e.message))?;
     let input_slopes: [f64; INPUT_COUNT] = common
@@ -200,13 +188,6 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
         .map_err(|v: Vec<f64>| error(format!("{} input slopes, this FMU has {INPUT_COUNT} inputs", v.len())))?;
     if input_slopes.iter().any(|s| !s.is_finite()) {
         return Err(error("an input slope is not a finite number"));
-    }
-    let anchors: [Anchor; MAX_SPHERES] = contact
-        .anchors
-        .try_into()
-        .map_err(|v: Vec<Anchor>| error(format!("{} anchors, this FMU has {MAX_SPHERES} sphere slots", v.len())))?;
-    if anchors.iter().any(|a| a.point.iter().any(|x| !x.is_finite())) {
-        return Err(error("an anchor point is not finite"));
     }
     // A step may end past stopTime by the communication-point tolerance (do_step allows it).
     let past_stop = |stop: f64| !(common.time <= stop + super::COMMUNICATION_POINT_TOLERANCE * stop.abs().max(1.0));
@@ -222,24 +203,15 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
     if !means_finite {
         return Err(error("a step-averaged output is not finite"));
     }
-    let history_valid = common.coupling.is_none_or(|h| {
-        let values = h.twist.iter().chain(&h.wrench).chain(h.positions.iter().flatten()).chain(h.orientations.iter().flatten());
-        h.step > 0.0 && h.step.is_finite() && values.copied().all(f64::is_finite)
-    });
-    if !history_valid {
-        return Err(error("the mobility coupling's history is not finite"));
-    }
     let phase = if common.initialized { SetPhase::Stepping } else { SetPhase::Configuring };
     Engine::restored(RestoredParts {
         store,
         phase,
-        contact_state: ContactState { anchors, in_contact: contact.in_contact },
         input_slopes,
         step_mean: common.step_mean,
-        coupling_history: common.coupling,
         time: common.time,
         stop_time: common.stop_time,
-        dynamics: chain.as_ref().map(|(snapshot, integrated)| (&**snapshot, *integrated)),
+        mode: &mode,
     })
     .map_err(|e| error(format!("its parameters do not make a valid model: {}", e.message)))
 }
@@ -247,7 +219,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::{Coordinates, State};
+    use crate::dynamics::{Coordinates, DynamicsSnapshot, State};
     use model_description::{Choice, FormulationChoice, ModeChoice};
 
     fn vr(name: &str) -> u32 {
@@ -306,7 +278,7 @@ mod tests {
         }
         let bytes = encode(&original, 0);
         let (mut copy, _) = decode(&bytes).unwrap();
-        assert!(copy.coupling_history.is_some_and(|h| h.other.is_some()), "a continued motion: the trend's history is saved too");
+        assert!(copy.mode.contact().expect("contact mode").coupling_history.is_some_and(|h| h.other.is_some()), "a continued motion: the trend's history is saved too");
         for k in 5..15 {
             drive(&mut original, k);
             drive(&mut copy, k);
@@ -372,8 +344,8 @@ mod tests {
         .contains("fewer Real"));
         assert!(reframe(&|b| b.common.input_slopes.push(0.0)).contains("input slopes"));
         assert!(reframe(&|b| {
-            let Mode::Contact(c) = &mut b.mode else { panic!("contact mode") };
-            c.anchors[0].point[0] = f64::INFINITY;
+            let ModeSnapshot::Contact(c) = &mut b.mode else { panic!("contact mode") };
+            c.state.anchors[0].point[0] = f64::INFINITY;
         })
         .contains("anchor"));
     }
@@ -391,8 +363,8 @@ mod tests {
 
     fn chain(body: &mut Body) -> &mut DynamicsSnapshot {
         match &mut body.mode {
-            Mode::Dynamics { chain, .. } => chain,
-            Mode::Contact(_) => panic!("dynamics mode"),
+            ModeSnapshot::Dynamics(d) => &mut d.chain,
+            ModeSnapshot::Contact(_) => panic!("dynamics mode"),
         }
     }
 
