@@ -464,6 +464,50 @@ mod tests {
         assert!((impact(&elastic, mass, v0, 0.0, 1e-7).0 - 1.0).abs() < 1e-6);
     }
 
+    /// A mass dropped on each law without gravity: along the simulated motion the kinetic
+    /// energy, the stored energy and the integral of the reported dissipated power add up to the
+    /// energy at impact (the balance's time derivative is −P), and what the rebound loses is
+    /// that integral. The smooth law is left out: its stored energy is OpenSim's approximation.
+    #[test]
+    fn dissipated_power_closes_the_energy_balance_of_a_drop() {
+        let (mass, v0, radius, dt) = (1.33, 0.8, 0.035, 1e-7);
+        let laws = [
+            NormalLaw::HuntCrossley { stiffness: 2e6, exponent: 1.5, damping: 1e6 },
+            NormalLaw::LinearSpring { stiffness: 1.5e4, damping: 2e4, damping_exponent: 1.0 },
+            NormalLaw::OpenSimHertz { modulus: 1e6, dissipation: 2.0 },
+        ];
+        for law in laws {
+            // State: penetration δ, its rate, energy dissipated so far E; δ̈ = −f/m, Ė = P.
+            let rates = |[d, r, _]: [f64; 3]| {
+                let f = law.normal_force(d, r, radius);
+                [r, -f / mass, law.dissipated_power(d, r, f, radius)]
+            };
+            let energy = |[d, r, e]: [f64; 3]| 0.5 * mass * r * r + law.potential_energy(d, radius) + e;
+            let initial = 0.5 * mass * v0 * v0;
+            let (mut x, mut worst, mut steps) = ([0.0, v0, 0.0], 0.0_f64, 0);
+            let add = |x: [f64; 3], k: [f64; 3], h: f64| std::array::from_fn(|i| x[i] + h * k[i]);
+            loop {
+                let k1 = rates(x);
+                let k2 = rates(add(x, k1, 0.5 * dt));
+                let k3 = rates(add(x, k2, 0.5 * dt));
+                let k4 = rates(add(x, k3, dt));
+                let next: [f64; 3] = std::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+                if next[0] <= 0.0 {
+                    break;
+                }
+                x = next;
+                worst = worst.max((energy(x) - initial).abs());
+                steps += 1;
+                assert!(steps < 10_000_000, "{law:?}: no separation");
+            }
+            assert!(worst < 1e-9 * initial, "{law:?}: the balance is off by {worst:e} J of {initial} J");
+            let (lost, dissipated) = (initial - 0.5 * mass * x[1] * x[1], x[2]);
+            assert!(dissipated > 0.1 * initial, "{law:?}: the damping dissipates ({dissipated} J)");
+            // At the last step in contact the stored energy is all but returned.
+            assert!((lost - dissipated).abs() < 1e-4 * dissipated, "{law:?}: the rebound loses {lost} J, the power integrates to {dissipated} J");
+        }
+    }
+
     #[test]
     fn validation_names_the_parameter() {
         let err = NormalLaw::hunt_crossley(1e5, 3.5, 0.0).unwrap_err();
