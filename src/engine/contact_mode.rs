@@ -30,12 +30,9 @@ use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, 
 use super::coupling::{contact_slopes, moved, segment_wrenches, twist, CoupledContact, CoupledStep, CouplingHistory, InterfaceMatrix, InterfaceVector, Mobility, MobilityCache, RelativeVelocity};
 use super::inputs::InputPoint;
 use super::model_builder::contact_model;
-use super::outputs::{is_step_mean, output_real, Wrenches};
+use super::outputs::{is_step_mean, output_real, StepDone, Wrenches, OUTPUT_DERIVATIVE_STEP};
 use super::variables::variable;
 use super::{EngineError, VariableStore};
-
-/// Half-width of the central difference behind the output derivatives, s.
-pub const OUTPUT_DERIVATIVE_STEP: f64 = 1e-6;
 
 /// More sub-steps than this in one communication step is refused (a step of hours with
 /// moving inputs is a master's mistake, not a reason to hang).
@@ -48,13 +45,6 @@ pub struct ContactEvent {
     /// 0-based (`sphere[sphere + 1]`).
     pub sphere: usize,
     pub onset: bool,
-}
-
-/// What a step of a mode leaves besides its own state: the wrenches averaged over it and what
-/// it went through with but did not fully resolve (`fmi2Warning`).
-pub struct StepDone {
-    pub mean: Wrenches,
-    pub warning: Option<String>,
 }
 
 /// What an FMU state keeps of the contact mode (the model is rebuilt from the parameters).

@@ -12,7 +12,7 @@ use model_description::{Causality, DynamicsKey, Key, ModeChoice, VariableType};
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics};
 
 use super::contact_mode::ContactEvent;
-use super::directional::JacobianCache;
+use super::directional::{Directional, Subject};
 use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
 use super::mode::{chosen, Mode, ModeSnapshot};
 use super::model_builder::contact_model;
@@ -52,12 +52,8 @@ pub struct Engine {
     pub(super) stop_time: Option<f64>,
     /// The FMU's `resources/` directory: relative `parameters.file` paths start here.
     resource_dir: Option<PathBuf>,
-    /// The contact mode's partials at the point they were computed for (directional derivatives).
-    pub(super) jacobian_cache: Option<Box<JacobianCache>>,
-    /// Reused buffers of the directional derivatives (the knowns' input indices, the results
-    /// before they are written): a master calls once per Jacobian column, and an allocation
-    /// per call costs as much as answering it.
-    pub(super) directional_scratch: (Vec<usize>, Vec<f64>),
+    /// What the directional derivatives reuse from one call to the next.
+    directional: Directional,
 }
 
 impl Default for Engine {
@@ -78,8 +74,7 @@ impl Engine {
             time: 0.0,
             stop_time: None,
             resource_dir: None,
-            jacobian_cache: None,
-            directional_scratch: (Vec::new(), Vec::new()),
+            directional: Directional::default(),
         }
     }
 
@@ -405,6 +400,15 @@ impl Engine {
         // No derivative where the output itself is undefined (a zero quaternion, an overflow).
         self.result()?;
         self.mode.output_derivatives(InputPoint { store: &self.store, slopes: &self.input_slopes }, vrs, values)
+    }
+
+    /// Δunknowns = (∂unknowns/∂knowns) · Δknowns at the current point (`fmi2GetDirectionalDerivative`,
+    /// see `directional`): `unknowns` Real outputs, `knowns` inputs, `seed` the Δknowns; fills
+    /// `values`. Refused (nothing written) for anything else, a non-finite seed, or where the
+    /// outputs are undefined.
+    pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
+        let subject = Subject { mode: &mut self.mode, point: InputPoint { store: &self.store, slopes: &self.input_slopes }, stepped: self.step_mean.is_some() };
+        self.directional.derivative(subject, unknowns, knowns, seed, values)
     }
 
     /// The outputs for the current inputs and parameters (the mode's, from its committed state).

@@ -28,9 +28,9 @@ use crate::contact::jacobian::{FootJacobian, Row12};
 use crate::contact::{ContactState, FootKinematics};
 use crate::dynamics::FootOutputs;
 
-use super::cosimulation::Engine;
-use super::dynamics_mode::{check_outputs_finite, drive_sample, output_real as dynamics_output, DRIVE_INPUTS};
-use super::inputs::{input_index, inputs, INPUT_COUNT};
+use super::contact_mode::ContactStage;
+use super::dynamics_mode::{check_outputs_finite, drive_sample, output_real as dynamics_output, DynamicsStage, DRIVE_INPUTS};
+use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
 use super::mode::Mode;
 use super::outputs::{is_step_mean, output_real};
 use super::variables::variable;
@@ -247,11 +247,30 @@ impl JacobianCache {
     }
 }
 
-impl Engine {
+/// What the directional derivatives keep from one call to the next.
+#[derive(Debug, Clone, Default)]
+pub struct Directional {
+    /// The contact mode's partials at the point they were computed for.
+    cache: Option<Box<JacobianCache>>,
+    /// Reused buffers (the knowns' input indices, the results before they are written): a
+    /// master calls once per Jacobian column, and an allocation per call costs as much as
+    /// answering it.
+    scratch: (Vec<usize>, Vec<f64>),
+}
+
+/// The engine at the current point, as the directional derivatives read it.
+pub struct Subject<'a> {
+    pub mode: &'a mut Mode,
+    pub point: InputPoint<'a>,
+    /// A step was taken (the step-averaged outputs are then constant until the next).
+    pub stepped: bool,
+}
+
+impl Directional {
     /// Δunknowns = (∂unknowns/∂knowns) · Δknowns at the current point: `unknowns` Real outputs,
     /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
     /// written) for anything else, a non-finite seed, or where the outputs are undefined.
-    pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
+    pub fn derivative(&mut self, subject: Subject, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
         // Checked through the per-value-reference tables first: a master reading the Jacobian
         // column by column calls this once per input, and the variable table's lookups cost as
         // much as answering a column from the cached partials. The messages come from the
@@ -264,31 +283,31 @@ impl Engine {
         if !valid {
             check_request(unknowns, knowns, seed, values)?;
         }
-        let (mut known_inputs, mut derivatives) = std::mem::take(&mut self.directional_scratch);
+        let (mut known_inputs, mut derivatives) = std::mem::take(&mut self.scratch);
         known_inputs.clear();
         known_inputs.extend(knowns.iter().map(|&vr| input_index(vr).expect("checked above")));
         derivatives.clear();
         derivatives.resize(unknowns.len(), 0.0);
-        let outcome = self.derivatives_into(unknowns, &known_inputs, seed, &mut derivatives);
+        let outcome = self.derivatives_into(subject, unknowns, &known_inputs, seed, &mut derivatives);
         if outcome.is_ok() {
             values.copy_from_slice(&derivatives);
         }
-        self.directional_scratch = (known_inputs, derivatives);
+        self.scratch = (known_inputs, derivatives);
         outcome
     }
 
     /// The derivatives of checked `unknowns` along `seed` on the inputs `known_inputs` (their
     /// indices), into `derivatives`; refused where the outputs or a derivative are undefined.
-    fn derivatives_into(&mut self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
+    fn derivatives_into(&mut self, subject: Subject, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
+        let Subject { mode, point, stepped } = subject;
         // No derivative where the outputs themselves are undefined (a zero quaternion, an overflow).
-        self.result()?;
+        mode.outputs(point)?;
         let table = unknowns_table();
-        if let Mode::Dynamics(_) = self.mode {
-            derivatives.copy_from_slice(&self.dynamics_directional(unknowns, known_inputs, seed)?);
-        } else {
-            let stepped = self.step_mean.is_some();
+        if let Mode::Dynamics(dynamics) = mode {
+            derivatives.copy_from_slice(&Self::dynamics_directional(dynamics, point, stepped, unknowns, known_inputs, seed)?);
+        } else if let Mode::Contact(contact) = mode {
             let need_full = unknowns.iter().any(|&vr| matches!(table[vr as usize], Unknown::Other { .. }));
-            let cache = self.contact_jacobian(need_full)?;
+            let cache = self.contact_jacobian(contact, point, need_full)?;
             let contact_seed = || known_inputs.iter().zip(seed).filter(|(&i, _)| i < CONTACT_INPUTS);
             for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
                 *d = match table[vr as usize] {
@@ -314,28 +333,27 @@ impl Engine {
 
     /// The contact partials at the current point, computed again only when inputs, parameters
     /// or contact state changed since; those of every output only when `full` is asked for.
-    fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
-        let Mode::Contact(contact) = &self.mode else { unreachable!("the contact mode's partials") };
+    fn contact_jacobian(&mut self, contact: &ContactStage, point: InputPoint, full: bool) -> Result<&JacobianCache, EngineError> {
         let model = contact.built_model();
         let vrs = &inputs().vrs;
         let stateful = model.friction_law.is_stateful();
         let same_inputs = |c: &JacobianCache| match contact_inputs_from() {
-            Some(first) => self.store.reals_from(first, CONTACT_INPUTS).iter().zip(&c.inputs).all(|(x, &b)| x.to_bits() == b),
-            None => vrs[..CONTACT_INPUTS].iter().zip(&c.inputs).all(|(&vr, &b)| self.store.real_at(vr).to_bits() == b),
+            Some(first) => point.store.reals_from(first, CONTACT_INPUTS).iter().zip(&c.inputs).all(|(x, &b)| x.to_bits() == b),
+            None => vrs[..CONTACT_INPUTS].iter().zip(&c.inputs).all(|(&vr, &b)| point.store.real_at(vr).to_bits() == b),
         };
-        let fresh = self.jacobian_cache.as_ref().is_some_and(|c| {
+        let fresh = self.cache.as_ref().is_some_and(|c| {
             c.evaluation == contact.evaluations && same_inputs(c) && c.state.as_ref() == stateful.then_some(&contact.state)
         });
-        if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
-            return Ok(self.jacobian_cache.as_ref().expect("fresh"));
+        if fresh && (!full || self.cache.as_ref().is_some_and(|c| c.full)) {
+            return Ok(self.cache.as_ref().expect("fresh"));
         }
-        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
+        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| point.store.real_at(vrs[i]));
         let bits = raw.map(f64::to_bits);
         let state = stateful.then_some(contact.state);
-        let kinematics: FootKinematics = self.foot_kinematics()?;
+        let kinematics: FootKinematics = point.kinematics_at(0.0)?;
         let evaluation = contact.evaluations;
         // Reused in place: the partials of 16 spheres are ~25 KB.
-        let cache = self.jacobian_cache.get_or_insert_with(|| {
+        let cache = self.cache.get_or_insert_with(|| {
             Box::new(JacobianCache {
                 evaluation,
                 inputs: bits,
@@ -371,7 +389,7 @@ impl Engine {
     }
 
     /// The dynamics mode: central differences of the re-attached outputs along the seed.
-    fn dynamics_directional(&self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64]) -> Result<Vec<f64>, EngineError> {
+    fn dynamics_directional(dynamics: &DynamicsStage, point: InputPoint, stepped: bool, unknowns: &[u32], known_inputs: &[usize], seed: &[f64]) -> Result<Vec<f64>, EngineError> {
         let first = INPUT_COUNT - DRIVE_INPUTS;
         let mut direction = [0.0; DRIVE_INPUTS];
         for (&i, &dv) in known_inputs.iter().zip(seed) {
@@ -384,17 +402,15 @@ impl Engine {
             return Ok(vec![0.0; unknowns.len()]);
         }
         let h = DYNAMICS_DIFFERENCE_STEP / largest;
-        let Mode::Dynamics(dynamics) = &self.mode else { unreachable!("the dynamics mode's derivatives") };
-        let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
-        let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.input_slopes[first + i]);
+        let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| point.store.real_at(inputs().vrs[first + i]));
+        let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| point.slopes[first + i]);
         let at = |sign: f64| -> Result<FootOutputs, EngineError> {
             let moved = std::array::from_fn(|i| values[i] + sign * h * direction[i]);
             let outputs = dynamics.outputs_for(&drive_sample(&moved, &slopes)?)?;
-            check_outputs_finite(self.point(), &outputs)?;
+            check_outputs_finite(point, &outputs)?;
             Ok(outputs)
         };
         let (ahead, behind) = (at(1.0)?, at(-1.0)?);
-        let stepped = self.step_mean.is_some();
         Ok(unknowns
             .iter()
             .map(|&vr| {
@@ -417,7 +433,7 @@ impl Engine {
 mod tests {
     use super::*;
     use model_description::{output_depends_on_input, variables};
-    use crate::engine::saved_state;
+    use crate::engine::{saved_state, Engine};
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()

@@ -18,10 +18,9 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{ContactModel, SegmentKinematics, Vec3};
 use crate::dynamics::{DynamicsSnapshot, unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia};
 
-use super::contact_mode::{StepDone, OUTPUT_DERIVATIVE_STEP};
 use super::coupling::MobilityCache;
 use super::inputs::InputPoint;
-use super::outputs::{is_step_mean, output_real as contact_output, Wrenches};
+use super::outputs::{is_step_mean, output_real as contact_output, StepDone, Wrenches, OUTPUT_DERIVATIVE_STEP};
 use super::variables::variable;
 use super::{EngineError, VariableStore};
 

@@ -17,11 +17,11 @@ pub mod parameter_file;
 pub mod saved_state;
 mod variables;
 
-pub use contact_mode::{ContactEvent, MAX_SUBSTEPS, OUTPUT_DERIVATIVE_STEP};
+pub use contact_mode::{ContactEvent, MAX_SUBSTEPS};
 pub use cosimulation::{Engine, COMMUNICATION_POINT_TOLERANCE};
 pub use inputs::{segment_kinematics, INPUT_COUNT};
 pub use error::EngineError;
-pub use outputs::{output_real, Wrenches};
+pub use outputs::{output_real, Wrenches, OUTPUT_DERIVATIVE_STEP};
 pub use parameter_file::{parameter_value, ParameterFile};
 pub use variables::{ParameterValue, SetPhase, VariableStore};
 

@@ -14,9 +14,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::contact::{ContactModel, ContactResult, ContactState};
 
-use super::contact_mode::{ContactEvent, ContactSnapshot, ContactStage, StepDone};
+use super::contact_mode::{ContactEvent, ContactSnapshot, ContactStage};
 use super::dynamics_mode::{output_real as dynamics_output, DynamicsModeSnapshot, DynamicsStage};
 use super::inputs::InputPoint;
+use super::outputs::StepDone;
 use super::{EngineError, VariableStore};
 
 /// The contact variant is large (its result, ~4 KB) and unboxed: it is what every step of a

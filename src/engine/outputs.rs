@@ -1,10 +1,20 @@
-//! Output values from a contact result, by meaning. Slots of spheres beyond the active set
-//! read as zero / not in contact.
+//! Output values from a contact result, by meaning (slots of spheres beyond the active set
+//! read as zero / not in contact), and what a step of either mode outputs.
 
 use model_description::{variables, Causality, Key, Segment, VariableType};
 use serde::{Deserialize, Serialize};
 
 use crate::contact::{ContactResult, SphereResult, Vec3};
+
+/// Half-width of the central difference behind the output derivatives, s.
+pub const OUTPUT_DERIVATIVE_STEP: f64 = 1e-6;
+
+/// What a step of a mode leaves besides its own state: the wrenches averaged over it and what
+/// it went through with but did not fully resolve (`fmi2Warning`).
+pub struct StepDone {
+    pub mean: Wrenches,
+    pub warning: Option<String>,
+}
 
 /// The wrenches a host applies: ground reaction (force, moment about the ground origin) and
 /// each segment's contact force and moment about its origin, ground axes.
