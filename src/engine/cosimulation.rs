@@ -24,6 +24,17 @@ use super::{EngineError, VariableStore};
 /// Communication points closer than this (relative to max(1, |t|)) are the same point.
 pub const COMMUNICATION_POINT_TOLERANCE: f64 = 1e-9;
 
+/// What an FMU state holds of an engine, as [`Engine::saved`] gives it.
+pub(super) struct SavedParts<'a> {
+    pub store: &'a VariableStore,
+    pub initialized: bool,
+    pub input_slopes: &'a [f64; INPUT_COUNT],
+    pub step_mean: Option<Wrenches>,
+    pub time: f64,
+    pub stop_time: Option<f64>,
+    pub mode: ModeSnapshot,
+}
+
 /// What an FMU state holds of an engine, from which [`Engine::restored`] rebuilds it.
 pub(super) struct RestoredParts<'a> {
     pub store: VariableStore,
@@ -37,19 +48,19 @@ pub(super) struct RestoredParts<'a> {
 
 #[derive(Debug, Clone)]
 pub struct Engine {
-    pub(super) store: VariableStore,
-    pub(super) phase: SetPhase,
+    store: VariableStore,
+    phase: SetPhase,
     /// du/dt of the Real inputs, in [`inputs()`] order (0: held).
-    pub(super) input_slopes: [f64; INPUT_COUNT],
+    input_slopes: [f64; INPUT_COUNT],
     /// What turns the inputs into outputs, with its own state; the contact mode until
     /// `exit_initialization` builds the chosen one.
-    pub(super) mode: Mode,
+    mode: Mode,
     /// The wrenches averaged over the last step; None before the first step.
-    pub(super) step_mean: Option<Wrenches>,
+    step_mean: Option<Wrenches>,
     /// What the last `do_step` did not fully resolve (it went through): for `fmi2Warning`.
     step_warning: Option<String>,
-    pub(super) time: f64,
-    pub(super) stop_time: Option<f64>,
+    time: f64,
+    stop_time: Option<f64>,
     /// The FMU's `resources/` directory: relative `parameters.file` paths start here.
     resource_dir: Option<PathBuf>,
     /// What the directional derivatives reuse from one call to the next.
@@ -84,13 +95,32 @@ impl Engine {
     }
 
     /// The inputs at the current point, as the mode reads them.
-    pub(super) fn point(&self) -> InputPoint<'_> {
+    fn point(&self) -> InputPoint<'_> {
         InputPoint { store: &self.store, slopes: &self.input_slopes }
     }
 
     /// Where relative `parameters.file` paths are resolved (the FMU's `resources/`).
     pub fn set_resource_dir(&mut self, dir: Option<PathBuf>) {
         self.resource_dir = dir;
+    }
+
+    /// What an FMU state keeps of this engine (the rest is rebuilt from it).
+    pub(super) fn saved(&self) -> SavedParts<'_> {
+        SavedParts {
+            store: &self.store,
+            initialized: self.phase == SetPhase::Stepping,
+            input_slopes: &self.input_slopes,
+            step_mean: self.step_mean,
+            time: self.time,
+            stop_time: self.stop_time,
+            mode: self.mode.snapshot(),
+        }
+    }
+
+    /// The mode, for tests that look into its state.
+    #[cfg(test)]
+    pub(super) fn mode(&self) -> &Mode {
+        &self.mode
     }
 
     /// An engine with these values, rebuilt from them (the model is built again from the

@@ -48,7 +48,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::cosimulation::RestoredParts;
+use super::cosimulation::{RestoredParts, SavedParts};
 use super::inputs::INPUT_COUNT;
 use super::mode::ModeSnapshot;
 use super::outputs::Wrenches;
@@ -98,17 +98,8 @@ fn error(message: impl Into<String>) -> EngineError {
 
 /// The engine's state as bytes, with the caller's `lifecycle` tag.
 pub fn encode(engine: &Engine, lifecycle: u8) -> Vec<u8> {
-    let body = Body {
-        common: Common {
-            time: engine.time,
-            stop_time: engine.stop_time,
-            initialized: engine.phase == SetPhase::Stepping,
-            values: engine.store.stored_values(),
-            input_slopes: engine.input_slopes.to_vec(),
-            step_mean: engine.step_mean,
-        },
-        mode: engine.mode.snapshot(),
-    };
+    let SavedParts { store, initialized, input_slopes, step_mean, time, stop_time, mode } = engine.saved();
+    let body = Body { common: Common { time, stop_time, initialized, values: store.stored_values(), input_slopes: input_slopes.to_vec(), step_mean }, mode };
     let body = postcard::to_allocvec(&body).expect("plain data always encodes");
     let mut bytes = Vec::with_capacity(HEADER_LEN + body.len() + CRC_LEN);
     bytes.extend_from_slice(&MAGIC);
@@ -278,7 +269,7 @@ mod tests {
         }
         let bytes = encode(&original, 0);
         let (mut copy, _) = decode(&bytes).unwrap();
-        assert!(copy.mode.contact().expect("contact mode").coupling_history.is_some_and(|h| h.other.is_some()), "a continued motion: the trend's history is saved too");
+        assert!(copy.mode().contact().expect("contact mode").coupling_history.is_some_and(|h| h.other.is_some()), "a continued motion: the trend's history is saved too");
         for k in 5..15 {
             drive(&mut original, k);
             drive(&mut copy, k);
