@@ -229,20 +229,28 @@ impl DynamicsStage {
         refuse_mobility(&mut self.mobility, point.store)?;
         let sample = sample_at(point)?;
         let undo = (self.foot.snapshot(), self.foot.integrator.statistics);
-        let stepped = self.advance(current, &sample, step).map(|mean| (mean, self.foot.outputs()));
-        let checked = match stepped {
-            Ok((mean, outputs)) => check_outputs_finite(point, &outputs).map(|()| (mean, outputs)),
+        let checked = match self.advance(current, &sample, step) {
+            Ok(mean) => {
+                let outputs = self.foot.outputs();
+                check_outputs_finite(point, &outputs).map(|()| (mean, outputs))
+            }
             Err(e) => {
                 let (input, x) = point.largest();
                 Err(EngineError::new(format!("{} (largest input: {input} = {x:?})", e.message)))
             }
         };
-        let (mean, outputs) = checked.inspect_err(|_| {
-            let (snapshot, statistics) = &undo;
-            self.foot.restore(snapshot).expect("a snapshot of this instance's own model restores");
-            self.foot.integrator.statistics = *statistics;
-        })?;
-        self.outputs = Some(outputs);
+        let mean = match checked {
+            Ok((mean, outputs)) => {
+                self.outputs = Some(outputs);
+                mean
+            }
+            Err(e) => {
+                let (snapshot, statistics) = undo;
+                self.foot.restore(&snapshot).expect("a snapshot of this instance's own model restores");
+                self.foot.integrator.statistics = statistics;
+                return Err(e);
+            }
+        };
         self.fresh = true;
         self.integrated = true;
         Ok(StepDone { mean, warning: None })
