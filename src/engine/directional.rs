@@ -34,8 +34,10 @@ use crate::contact::{ContactState, FootKinematics};
 use crate::dynamics::derivatives::DriveRow;
 use crate::dynamics::{OutputPartials, PartialsPoint, DRIVE_COORDINATES};
 
-use super::cosimulation::{input_index, inputs, Engine, INPUT_COUNT};
-use super::dynamics_mode::{drive_sample, DRIVE_INPUTS};
+use super::contact_mode::ContactStage;
+use super::dynamics_mode::{drive_sample, DynamicsStage, DRIVE_INPUTS};
+use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
+use super::mode::Mode;
 use super::outputs::is_step_mean;
 use super::variables::variable;
 use super::EngineError;
@@ -334,12 +336,33 @@ impl DynamicsJacobianCache {
     }
 }
 
-impl Engine {
+/// What the directional derivatives keep from one call to the next.
+#[derive(Debug, Clone, Default)]
+pub struct Directional {
+    /// The contact mode's partials at the point they were computed for.
+    cache: Option<Box<JacobianCache>>,
+    /// The dynamics mode's partials at the point they were computed for.
+    dynamics: Option<Box<DynamicsJacobianCache>>,
+    /// Reused buffers (the knowns' input indices, the results before they are written): a
+    /// master calls once per Jacobian column, and an allocation per call costs as much as
+    /// answering it.
+    scratch: (Vec<usize>, Vec<f64>),
+}
+
+/// The engine at the current point, as the directional derivatives read it.
+pub struct Subject<'a> {
+    pub mode: &'a mut Mode,
+    pub point: InputPoint<'a>,
+    /// A step was taken (the step-averaged outputs are then constant until the next).
+    pub stepped: bool,
+}
+
+impl Directional {
     /// Δunknowns = (∂unknowns/∂knowns) · Δknowns at the current point: `unknowns` Real outputs,
     /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
     /// written) for anything else, a non-finite seed, or where the outputs are undefined.
-    pub fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
-        if let Some(outcome) = self.wrench_derivatives_from_cache(unknowns, knowns, seed, values) {
+    pub fn derivative(&mut self, mut subject: Subject, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
+        if let Some(outcome) = self.wrench_derivatives_from_cache(&mut subject, unknowns, knowns, seed, values) {
             return outcome;
         }
         // Checked through the per-value-reference tables first: a master reading the Jacobian
@@ -354,31 +377,31 @@ impl Engine {
         if !valid {
             check_request(unknowns, knowns, seed, values)?;
         }
-        let (mut known_inputs, mut derivatives) = std::mem::take(&mut self.directional_scratch);
+        let (mut known_inputs, mut derivatives) = std::mem::take(&mut self.scratch);
         known_inputs.clear();
         known_inputs.extend(knowns.iter().map(|&vr| input_index(vr).expect("checked above")));
         derivatives.clear();
         derivatives.resize(unknowns.len(), 0.0);
-        let outcome = self.derivatives_into(unknowns, &known_inputs, seed, &mut derivatives);
+        let outcome = self.derivatives_into(subject, unknowns, &known_inputs, seed, &mut derivatives);
         if outcome.is_ok() {
             values.copy_from_slice(&derivatives);
         }
-        self.directional_scratch = (known_inputs, derivatives);
+        self.scratch = (known_inputs, derivatives);
         outcome
     }
 
     /// The derivatives of checked `unknowns` along `seed` on the inputs `known_inputs` (their
     /// indices), into `derivatives`; refused where the outputs or a derivative are undefined.
-    fn derivatives_into(&mut self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
+    fn derivatives_into(&mut self, subject: Subject, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
+        let Subject { mode, point, stepped } = subject;
         // No derivative where the outputs themselves are undefined (a zero quaternion, an overflow).
-        self.result()?;
+        mode.outputs(point)?;
         let table = unknowns_table();
-        if self.dynamics.is_some() {
-            self.dynamics_directional(unknowns, known_inputs, seed, derivatives)?;
-        } else {
-            let stepped = self.step_mean.is_some();
+        if let Mode::Dynamics(dynamics) = mode {
+            self.dynamics_directional(dynamics, point, stepped, unknowns, known_inputs, seed, derivatives)?;
+        } else if let Mode::Contact(contact) = mode {
             let need_full = unknowns.iter().any(|&vr| matches!(table[vr as usize], Unknown::Other { .. }));
-            let cache = self.contact_jacobian(need_full)?;
+            let cache = self.contact_jacobian(contact, point, need_full)?;
             let contact_seed = || known_inputs.iter().zip(seed).filter(|(&i, _)| i < CONTACT_INPUTS);
             for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
                 *d = match table[vr as usize] {
@@ -406,10 +429,10 @@ impl Engine {
     /// same sums, in the same order). None: take the general path (it checks the request and
     /// gives the messages; also before the first partials, for other unknowns, more than 4
     /// knowns, or a derivative that overflows, which it names).
-    fn wrench_derivatives_from_cache(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Option<Result<(), EngineError>> {
+    fn wrench_derivatives_from_cache(&mut self, subject: &mut Subject, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Option<Result<(), EngineError>> {
         // A master seeds one input (a column) or a few (paired seeds).
         const MOST_KNOWNS: usize = 4;
-        if self.dynamics.is_some() || knowns.len() != seed.len() || unknowns.len() != values.len() || knowns.len() > MOST_KNOWNS {
+        if !matches!(subject.mode, Mode::Contact(_)) || knowns.len() != seed.len() || unknowns.len() != values.len() || knowns.len() > MOST_KNOWNS {
             return None;
         }
         // The seed on the contact inputs, by input index (the other inputs move no contact output).
@@ -423,20 +446,21 @@ impl Engine {
             }
         }
         let columns = &columns[..count];
-        let stepped = self.step_mean.is_some();
-        if !self.jacobian_cache.as_deref_mut()?.request.decode(unknowns, stepped) {
+        if !self.cache.as_deref_mut()?.request.decode(unknowns, subject.stepped) {
             return None;
         }
-        if let Err(e) = self.result() {
+        let point = subject.point;
+        if let Err(e) = subject.mode.outputs(point) {
             return Some(Err(e));
         }
+        let Mode::Contact(contact) = &*subject.mode else { return None };
         // At a new point the segment Jacobians are computed here (the general path would too).
-        if !self.jacobian_cache.as_deref().is_some_and(|c| self.partials_hold(c)) {
-            if let Err(e) = self.contact_jacobian(false) {
+        if !self.cache.as_deref().is_some_and(|c| partials_hold(c, contact, point)) {
+            if let Err(e) = self.contact_jacobian(contact, point, false) {
                 return Some(Err(e));
             }
         }
-        let cache = self.jacobian_cache.as_deref()?;
+        let cache = self.cache.as_deref()?;
         let mut out = [0.0; MOST_WRENCHES];
         let mut finite = true;
         let rows = cache.request.rows();
@@ -461,36 +485,25 @@ impl Engine {
         Some(Ok(()))
     }
 
-    /// Whether `cache` holds the partials of the current point: the same evaluation, inputs
-    /// and (stateful law) contact state.
-    fn partials_hold(&self, cache: &JacobianCache) -> bool {
-        let stateful = self.model.as_ref().is_some_and(|m| m.friction_law.is_stateful());
-        let moved = match contact_inputs_from() {
-            Some(first) => bits_differ(self.store.reals_from(first, CONTACT_INPUTS).try_into().expect("26 inputs"), &cache.inputs),
-            None => bits_differ(&std::array::from_fn(|i| self.store.real_at(inputs().vrs[i])), &cache.inputs),
-        };
-        cache.evaluation == self.evaluations && !moved && cache.state.as_ref() == stateful.then_some(&self.contact_state)
-    }
-
     /// The contact partials at the current point, computed again only when inputs, parameters
     /// or contact state changed since; those of every output only when `full` is asked for.
     // Not inlined: its frame (the partials built in place) would make every call pay for it.
     #[inline(never)]
-    fn contact_jacobian(&mut self, full: bool) -> Result<&JacobianCache, EngineError> {
+    fn contact_jacobian(&mut self, contact: &ContactStage, point: InputPoint, full: bool) -> Result<&JacobianCache, EngineError> {
+        let model = contact.built_model();
         let vrs = &inputs().vrs;
-        let stateful = self.model.as_ref().expect("built by result").friction_law.is_stateful();
-        let fresh = self.jacobian_cache.as_deref().is_some_and(|c| self.partials_hold(c));
-        if fresh && (!full || self.jacobian_cache.as_ref().is_some_and(|c| c.full)) {
-            return Ok(self.jacobian_cache.as_ref().expect("fresh"));
+        let stateful = model.friction_law.is_stateful();
+        let fresh = self.cache.as_deref().is_some_and(|c| partials_hold(c, contact, point));
+        if fresh && (!full || self.cache.as_ref().is_some_and(|c| c.full)) {
+            return Ok(self.cache.as_ref().expect("fresh"));
         }
-        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| self.store.real_at(vrs[i]));
+        let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| point.store.real_at(vrs[i]));
         let bits = raw.map(f64::to_bits);
-        let state = stateful.then_some(self.contact_state);
-        let kinematics: FootKinematics = self.foot_kinematics()?;
-        let model = self.model.as_ref().expect("built by result");
-        let evaluation = self.evaluations;
+        let state = stateful.then_some(contact.state);
+        let kinematics: FootKinematics = point.kinematics_at(0.0)?;
+        let evaluation = contact.evaluations;
         // Reused in place: the partials of 16 spheres are ~25 KB.
-        let cache = self.jacobian_cache.get_or_insert_with(|| {
+        let cache = self.cache.get_or_insert_with(|| {
             Box::new(JacobianCache {
                 evaluation,
                 inputs: bits,
@@ -540,7 +553,8 @@ impl Engine {
 
     /// The dynamics mode: the analytic partials of the re-attached outputs (computed once per
     /// point, see [`DynamicsJacobianCache`]) along the seed, into `derivatives`.
-    fn dynamics_directional(&mut self, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
+    #[allow(clippy::too_many_arguments)]
+    fn dynamics_directional(&mut self, dynamics: &DynamicsStage, point: InputPoint, stepped: bool, unknowns: &[u32], known_inputs: &[usize], seed: &[f64], derivatives: &mut [f64]) -> Result<(), EngineError> {
         let first = INPUT_COUNT - DRIVE_INPUTS;
         let mut direction = [0.0; DRIVE_INPUTS];
         for (&i, &dv) in known_inputs.iter().zip(seed) {
@@ -552,17 +566,17 @@ impl Engine {
             derivatives.fill(0.0);
             return Ok(());
         }
-        let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.store.real_at(inputs().vrs[first + i]));
-        let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| self.input_slopes[first + i]);
+        let values: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| point.store.real_at(inputs().vrs[first + i]));
+        let slopes: [f64; DRIVE_INPUTS] = std::array::from_fn(|i| point.slopes[first + i]);
         let sample = drive_sample(&values, &slopes)?;
-        let foot = &self.dynamics.as_ref().expect("dynamics mode").foot;
+        let foot = &dynamics.foot;
         let point = foot.partials_point(&sample);
-        if !self.dynamics_jacobian.as_ref().is_some_and(|c| c.point == point) {
-            let mut cache = self.dynamics_jacobian.take().unwrap_or_else(|| Box::new(DynamicsJacobianCache { point, partials: OutputPartials::default() }));
+        if !self.dynamics.as_ref().is_some_and(|c| c.point == point) {
+            let mut cache = self.dynamics.take().unwrap_or_else(|| Box::new(DynamicsJacobianCache { point, partials: OutputPartials::default() }));
             cache.point = foot.output_partials_into(&sample, &mut cache.partials);
-            self.dynamics_jacobian = Some(cache);
+            self.dynamics = Some(cache);
         }
-        let cache = self.dynamics_jacobian.as_ref().expect("computed above");
+        let cache = self.dynamics.as_ref().expect("computed above");
         // The seed in the drive coordinates (the orientation's through its normalisation), and
         // the segments' kinematics along it.
         let rotation = quaternion_map([values[6], values[7], values[8], values[9]]) * nalgebra::Vector4::new(direction[6], direction[7], direction[8], direction[9]);
@@ -571,7 +585,6 @@ impl Engine {
         delta[6..9].copy_from_slice(rotation.as_slice());
         delta[9..].copy_from_slice(&direction[10..]);
         let moved: [f64; 24] = (cache.partials.kinematics * nalgebra::SVector::<f64, DRIVE_COORDINATES>::from(delta)).into();
-        let stepped = self.step_mean.is_some();
         let table = unknowns_table();
         for (d, &vr) in derivatives.iter_mut().zip(unknowns) {
             *d = match table[vr as usize] {
@@ -583,11 +596,22 @@ impl Engine {
     }
 }
 
+/// Whether `cache` holds the partials of the current point: the same evaluation, inputs
+/// and (stateful law) contact state.
+fn partials_hold(cache: &JacobianCache, contact: &ContactStage, point: InputPoint) -> bool {
+    let stateful = contact.built_model().friction_law.is_stateful();
+    let moved = match contact_inputs_from() {
+        Some(first) => bits_differ(point.store.reals_from(first, CONTACT_INPUTS).try_into().expect("26 inputs"), &cache.inputs),
+        None => bits_differ(&std::array::from_fn(|i| point.store.real_at(inputs().vrs[i])), &cache.inputs),
+    };
+    cache.evaluation == contact.evaluations && !moved && cache.state.as_ref() == stateful.then_some(&contact.state)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use model_description::{output_depends_on_input, variables};
-    use crate::engine::cosimulation::RestoredParts;
+    use crate::engine::{saved_state, Engine};
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -644,14 +668,14 @@ mod tests {
                 let unknowns = [vr("hindfoot.force.x"), vr("hindfoot.force.y"), vr("grf.cop.x")];
                 let mut d = [0.0; 3];
                 e.directional_derivative(&unknowns, &[y], &[1.0], &mut d).unwrap();
-                let fresh = Engine::restored(RestoredParts { store: e.store.clone(), phase: e.phase, contact_state: e.contact_state, input_slopes: e.input_slopes, step_mean: e.step_mean, coupling_history: e.coupling_history, time: e.time, stop_time: e.stop_time, dynamics: None }).unwrap();
+                let fresh = saved_state::decode(&saved_state::encode(e, 0)).unwrap().0;
                 let mut reference = [0.0; 3];
                 let mut fresh = fresh;
                 fresh.directional_derivative(&unknowns, &[y], &[1.0], &mut reference).unwrap();
                 assert_eq!(d, reference, "law {law}: the reused partials are those of a fresh instance");
                 // The wrenches alone come from the segment Jacobians: the same numbers.
                 let mut alone = [0.0; 2];
-                let mut fresh = Engine::restored(RestoredParts { store: e.store.clone(), phase: e.phase, contact_state: e.contact_state, input_slopes: e.input_slopes, step_mean: e.step_mean, coupling_history: e.coupling_history, time: e.time, stop_time: e.stop_time, dynamics: None }).unwrap();
+                let mut fresh = saved_state::decode(&saved_state::encode(e, 0)).unwrap().0;
                 fresh.directional_derivative(&unknowns[..2], &[y], &[1.0], &mut alone).unwrap();
                 for (a, b) in alone.iter().zip(&d) {
                     assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "law {law}: wrench alone {a} vs with the rest {b}");
@@ -698,7 +722,7 @@ mod tests {
                     for (k, seed) in [(&paired[..1], &[1.0][..]), (&paired[..], &[0.5, -2.0][..])] {
                         let mut short = vec![f64::NAN; wrenches.len()];
                         e.directional_derivative(&wrenches, k, seed, &mut short).unwrap();
-                        assert_eq!(e.jacobian_cache.as_ref().map(|c| c.request.count), Some(wrenches.len()), "the short path decoded the request");
+                        assert_eq!(e.directional().cache.as_ref().map(|c| c.request.count), Some(wrenches.len()), "the short path decoded the request");
                         let mut general = vec![f64::NAN; with_other.len()];
                         e.directional_derivative(&with_other, k, seed, &mut general).unwrap();
                         assert_eq!(short[..], general[..wrenches.len()], "law {law}, knowns {k:?}");
