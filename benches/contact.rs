@@ -100,10 +100,10 @@ fn stepping(friction_law: i32) -> Stepping {
     let component = instantiate();
     let vr = |name: &str| model_description::value_reference(name).unwrap();
     let law = [vr("contact.friction_law")];
-    assert_eq!(fmi2::fmi2SetInteger(component, law.as_ptr(), 1, &friction_law), Fmi2Status::Ok);
-    assert_eq!(fmi2::fmi2SetupExperiment(component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::Ok);
-    assert_eq!(fmi2::fmi2EnterInitializationMode(component), Fmi2Status::Ok);
-    assert_eq!(fmi2::fmi2ExitInitializationMode(component), Fmi2Status::Ok);
+    assert_eq!(fmi2::fmi2SetInteger(component, law.as_ptr(), 1, &friction_law), Fmi2Status::OK);
+    assert_eq!(fmi2::fmi2SetupExperiment(component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::OK);
+    assert_eq!(fmi2::fmi2EnterInitializationMode(component), Fmi2Status::OK);
+    assert_eq!(fmi2::fmi2ExitInitializationMode(component), Fmi2Status::OK);
     let names: Vec<String> = ["hindfoot", "toes"]
         .iter()
         .flat_map(|s| {
@@ -144,7 +144,7 @@ fn step_through_the_c_abi(c: &mut Criterion) {
                 if slopes {
                     fmi2::fmi2SetRealInputDerivatives(s.component, s.inputs.as_ptr(), s.inputs.len(), orders.as_ptr(), rates.as_ptr());
                 }
-                assert_eq!(fmi2::fmi2DoStep(s.component, t, 0.0005, 1), Fmi2Status::Ok);
+                assert_eq!(fmi2::fmi2DoStep(s.component, t, 0.0005, 1), Fmi2Status::OK);
                 fmi2::fmi2GetReal(s.component, s.outputs.as_ptr(), s.outputs.len(), out.as_mut_ptr());
                 black_box(&out);
             })
@@ -161,17 +161,17 @@ fn wrench_jacobian(c: &mut Criterion) {
     for (name, normal, friction) in [("default laws", 3, 3), ("smooth laws", 4, 5)] {
         let s = stepping(friction);
         let vr = |n: &str| model_description::value_reference(n).unwrap();
-        assert_eq!(fmi2::fmi2Reset(s.component), Fmi2Status::Ok);
+        assert_eq!(fmi2::fmi2Reset(s.component), Fmi2Status::OK);
         let laws = [vr("contact.normal_law"), vr("contact.friction_law")];
-        assert_eq!(fmi2::fmi2SetInteger(s.component, laws.as_ptr(), 2, [normal, friction].as_ptr()), Fmi2Status::Ok);
+        assert_eq!(fmi2::fmi2SetInteger(s.component, laws.as_ptr(), 2, [normal, friction].as_ptr()), Fmi2Status::OK);
         if normal == 4 {
             let names = ["normal.smooth.stiffness", "normal.smooth.dissipation", "friction.smooth.static_friction", "friction.smooth.dynamic_friction", "friction.smooth.viscous_friction", "friction.smooth.transition_velocity"];
             let refs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-            assert_eq!(fmi2::fmi2SetReal(s.component, refs.as_ptr(), refs.len(), [1e6, 2.0, 0.8, 0.8, 0.5, 0.2].as_ptr()), Fmi2Status::Ok);
+            assert_eq!(fmi2::fmi2SetReal(s.component, refs.as_ptr(), refs.len(), [1e6, 2.0, 0.8, 0.8, 0.5, 0.2].as_ptr()), Fmi2Status::OK);
         }
-        assert_eq!(fmi2::fmi2SetupExperiment(s.component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::Ok);
-        assert_eq!(fmi2::fmi2EnterInitializationMode(s.component), Fmi2Status::Ok);
-        assert_eq!(fmi2::fmi2ExitInitializationMode(s.component), Fmi2Status::Ok);
+        assert_eq!(fmi2::fmi2SetupExperiment(s.component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::OK);
+        assert_eq!(fmi2::fmi2EnterInitializationMode(s.component), Fmi2Status::OK);
+        assert_eq!(fmi2::fmi2ExitInitializationMode(s.component), Fmi2Status::OK);
         let wrenches: Vec<u32> = ["hindfoot", "toes"]
             .iter()
             .flat_map(|seg| ["force.x", "force.y", "force.z", "moment.x", "moment.y", "moment.z"].map(|q| vr(&format!("{seg}.{q}"))))
@@ -184,7 +184,7 @@ fn wrench_jacobian(c: &mut Criterion) {
             b.iter(|| {
                 values[0] = s.values[0] + 1e-9 * (k % 2) as f64;
                 fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), 26, values.as_ptr());
-                assert_eq!(fmi2::fmi2DoStep(s.component, k as f64 * 0.0005, 0.0005, 1), Fmi2Status::Ok);
+                assert_eq!(fmi2::fmi2DoStep(s.component, k as f64 * 0.0005, 0.0005, 1), Fmi2Status::OK);
                 k += 1;
                 fmi2::fmi2GetReal(s.component, wrenches.as_ptr(), 12, out.as_mut_ptr());
                 black_box(&out);
@@ -197,7 +197,7 @@ fn wrench_jacobian(c: &mut Criterion) {
                 fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), 26, values.as_ptr());
                 for (j, column) in jacobian.chunks_mut(12).enumerate() {
                     let status = fmi2::fmi2GetDirectionalDerivative(s.component, wrenches.as_ptr(), 12, &s.inputs[j], 1, &1.0, column.as_mut_ptr());
-                    assert_eq!(status, Fmi2Status::Ok);
+                    assert_eq!(status, Fmi2Status::OK);
                 }
                 black_box(&jacobian);
             })
@@ -251,9 +251,9 @@ fn wrench_jacobian(c: &mut Criterion) {
 fn fmu_state(c: &mut Criterion) {
     let s = stepping(4);
     fmi2::fmi2SetReal(s.component, s.inputs.as_ptr(), s.inputs.len(), s.values.as_ptr());
-    assert_eq!(fmi2::fmi2DoStep(s.component, 0.0, 0.0005, 1), Fmi2Status::Ok);
+    assert_eq!(fmi2::fmi2DoStep(s.component, 0.0, 0.0005, 1), Fmi2Status::OK);
     let mut state: Fmi2FmuState = std::ptr::null_mut();
-    assert_eq!(fmi2::fmi2GetFMUstate(s.component, &mut state), Fmi2Status::Ok);
+    assert_eq!(fmi2::fmi2GetFMUstate(s.component, &mut state), Fmi2Status::OK);
     c.bench_function("fmi2GetFMUstate (reusing the state) + fmi2SetFMUstate", |b| {
         b.iter(|| {
             fmi2::fmi2GetFMUstate(s.component, &mut state);
@@ -261,7 +261,7 @@ fn fmu_state(c: &mut Criterion) {
         })
     });
     let mut size = 0;
-    assert_eq!(fmi2::fmi2SerializedFMUstateSize(s.component, state, &mut size), Fmi2Status::Ok);
+    assert_eq!(fmi2::fmi2SerializedFMUstateSize(s.component, state, &mut size), Fmi2Status::OK);
     println!("serialized FMU state: {size} bytes");
     let mut bytes = vec![0 as Fmi2Byte; size];
     c.bench_function("fmi2SerializeFMUstate + fmi2DeSerializeFMUstate + fmi2FreeFMUstate", |b| {
@@ -281,9 +281,9 @@ fn report_instance_memory() {
     let _ = model_description::value_reference_of(model_description::Key::FloorHeight);
     let before = LIVE_BYTES.load(Ordering::Relaxed);
     let component = instantiate();
-    assert_eq!(fmi2::fmi2SetupExperiment(component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::Ok);
-    assert_eq!(fmi2::fmi2EnterInitializationMode(component), Fmi2Status::Ok);
-    assert_eq!(fmi2::fmi2ExitInitializationMode(component), Fmi2Status::Ok);
+    assert_eq!(fmi2::fmi2SetupExperiment(component, 0, 0.0, 0.0, 0, 0.0), Fmi2Status::OK);
+    assert_eq!(fmi2::fmi2EnterInitializationMode(component), Fmi2Status::OK);
+    assert_eq!(fmi2::fmi2ExitInitializationMode(component), Fmi2Status::OK);
     let held = LIVE_BYTES.load(Ordering::Relaxed) - before;
     fmi2::fmi2FreeInstance(component);
     let after = LIVE_BYTES.load(Ordering::Relaxed) - before;

@@ -170,7 +170,7 @@ fn fmu_stance(trial: &Trial, stride: usize, integration: (f64, f64)) -> (f64, f6
     let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
     assert!(!c.is_null());
-    let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::Ok);
+    let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::OK);
     let integers = [(vr("mode"), 2), (vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)];
     for (r, v) in integers {
         ok(fmi2::fmi2SetInteger(c, &r, 1, &v));

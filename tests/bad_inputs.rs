@@ -6,7 +6,7 @@ mod common;
 
 use common::oracle::{null_values, Function};
 use common::*;
-use fmi2_host::{host_logger, Fmi2CallbackFunctions, Instance, FMI2_CO_SIMULATION, FMI2_MODEL_EXCHANGE};
+use fmi2_host::{host_logger_callback, Fmi2CallbackFunctions, Fmi2Status, Instance, FMI2_CO_SIMULATION, FMI2_MODEL_EXCHANGE};
 use model_description::{variables, Causality, Variability};
 
 /// An instance stepping, at t = 0.2 + 0.001 after one step, with the mid-stance sample set.
@@ -60,7 +60,7 @@ fn steps_on(inst: &Instance, what: &str) {
 }
 
 /// The call's status and one logged error that contains every piece of `expected`.
-fn assert_refused(inst: &Instance, status: i32, what: &str, expected: &[&str]) {
+fn assert_refused(inst: &Instance, status: Fmi2Status, what: &str, expected: &[&str]) {
     assert_eq!(status, ERROR, "{what}: {}", inst.log_text());
     let logs = inst.logs();
     assert!(
@@ -178,7 +178,7 @@ fn unknown_value_references_are_refused_by_every_get_and_set() {
     for bad in [n, n + 1, 99_999, u32::MAX] {
         let shown = format!("unknown value reference {bad}");
         let v = [bad];
-        let cases: [(&str, i32); 8] = [
+        let cases: [(&str, Fmi2Status); 8] = [
             ("fmi2GetReal", inst.get_real(&v).0),
             ("fmi2GetInteger", inst.get_integer(&v).0),
             ("fmi2GetBoolean", inst.get_boolean(&v).0),
@@ -380,7 +380,7 @@ fn bad_instantiate_arguments_give_null_and_no_crash() {
     let name = c"bad instantiate";
     let wrong_guid = c"{00000000-0000-0000-0000-000000000000}";
     let callbacks = Fmi2CallbackFunctions {
-        logger: Some(host_logger),
+        logger: Some(host_logger_callback()),
         allocate_memory: None,
         free_memory: None,
         step_finished: None,

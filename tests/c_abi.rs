@@ -7,7 +7,7 @@ use std::sync::{mpsc, Arc};
 use common::*;
 use footcontact::contact::FootKinematics;
 use footcontact::engine::{segment_kinematics, ParameterSet};
-use fmi2_host::{exported_symbols, imported_libraries, library_is_loaded, Instance};
+use fmi2_host::{exported_symbols, imported_libraries, library_is_loaded, Fmi2Status, Instance};
 
 const FMI2_FUNCTIONS: [&str; 34] = [
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
@@ -124,7 +124,7 @@ fn full_call_sequence_matches_the_library_called_directly() {
 #[test]
 fn illegal_call_sequences_return_error_and_say_why() {
     let lib = library();
-    type Call = fn(&Instance) -> i32;
+    type Call = fn(&Instance) -> Fmi2Status;
     let do_step: Call = |i| i.do_step(0.2, 0.001, true);
     let exit: Call = |i| i.exit_initialization_mode();
     let enter: Call = |i| i.enter_initialization_mode();

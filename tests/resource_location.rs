@@ -63,7 +63,7 @@ fn unusable_locations_are_warned_about() {
             .unwrap_or_else(|e| panic!("{uri}: {e}"));
         let logs = inst.logs();
         assert_eq!(logs.len(), 1, "{uri}: {logs:?}");
-        assert_eq!(logs[0].status, fmi2_host::status::WARNING, "{uri}");
+        assert_eq!(logs[0].status, fmi2_host::Fmi2Status::WARNING, "{uri}");
         assert!(logs[0].message.contains(uri) && logs[0].message.contains(why), "{uri}: {}", logs[0].message);
         assert_eq!(inst.setup_experiment(None, 0.0, None), OK);
     }
@@ -163,7 +163,7 @@ fn unusable_windows_locations_are_warned_about() {
             .unwrap_or_else(|e| panic!("{uri}: {e}"));
         let logs = inst.logs();
         assert_eq!(logs.len(), 1, "{uri}: {logs:?}");
-        assert_eq!(logs[0].status, fmi2_host::status::WARNING, "{uri}");
+        assert_eq!(logs[0].status, fmi2_host::Fmi2Status::WARNING, "{uri}");
         assert!(logs[0].message.contains(uri) && logs[0].message.contains(why), "{uri}: {}", logs[0].message);
         assert_eq!(inst.setup_experiment(None, 0.0, None), OK);
     }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use fmi2_host::{self as host, status, FmuLibrary, Instance};
+use fmi2_host::{self as host, Fmi2Status, FmuLibrary, Instance};
 use serde::Serialize;
 
 use crate::outputs::{self, csv_writer, num, real_outputs, write_row, Prediction, REAL_OUTPUT_COUNT};
@@ -40,15 +40,15 @@ pub fn xml_guid(dir: &Path) -> Result<String, String> {
 
 /// OK, or fmi2Warning (which lets the master go on; the warning is printed); anything else
 /// is an error carrying the instance's log.
-fn check(inst: &Instance, call: &str, s: i32) -> Result<(), String> {
+fn check(inst: &Instance, call: &str, s: Fmi2Status) -> Result<(), String> {
     match s {
-        status::OK => Ok(()),
-        status::WARNING => {
+        Fmi2Status::OK => Ok(()),
+        Fmi2Status::WARNING => {
             eprintln!("warning: {call} returned fmi2Warning\n{}", inst.log_text());
             inst.clear_logs();
             Ok(())
         }
-        _ => Err(format!("{call} returned {}\n{}", status::name(s), inst.log_text())),
+        _ => Err(format!("{call} returned {s:?}\n{}", inst.log_text())),
     }
 }
 

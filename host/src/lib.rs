@@ -9,223 +9,19 @@
 //!   typed function pointers with the exact `fmi2Functions.h` signatures (a missing symbol is an
 //!   error naming it). Tests may call them raw.
 //! - [`Instance`] is one `fmi2Component` with safe wrappers that return the raw `fmi2Status`
-//!   (`i32`, see [`status`]), and the log records the FMU sent to its logger.
+//!   ([`Fmi2Status`]), and the log records the FMU sent to its logger.
 //! - [`exported_symbols`] and [`imported_libraries`] read a binary's export and import tables
 //!   (ELF or PE, with the `object` crate), on either platform.
 //!
 //! Nothing here hides an FMU error: every wrapper returns the status as the FMU gave it.
 
 use std::collections::HashSet;
-use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::ffi::{c_char, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
-// ------------------------------------------------------------------------------------------
-// FMI 2.0 types (fmi2TypesPlatform.h, fmi2FunctionTypes.h)
-// ------------------------------------------------------------------------------------------
-
-pub type Fmi2Component = *mut c_void;
-pub type Fmi2ComponentEnvironment = *mut c_void;
-pub type Fmi2FmuState = *mut c_void;
-pub type Fmi2ValueReference = c_uint;
-pub type Fmi2Real = f64;
-pub type Fmi2Integer = c_int;
-pub type Fmi2Boolean = c_int;
-pub type Fmi2Char = c_char;
-pub type Fmi2String = *const c_char;
-pub type Fmi2Byte = c_char;
-/// `fmi2Status`: see [`status`].
-pub type Fmi2Status = c_int;
-/// `fmi2Type`: 0 = fmi2ModelExchange, 1 = fmi2CoSimulation.
-pub type Fmi2Type = c_int;
-/// `fmi2StatusKind`: see [`status_kind`].
-pub type Fmi2StatusKind = c_int;
-
-pub const FMI2_TRUE: Fmi2Boolean = 1;
-pub const FMI2_FALSE: Fmi2Boolean = 0;
-pub const FMI2_MODEL_EXCHANGE: Fmi2Type = 0;
-pub const FMI2_CO_SIMULATION: Fmi2Type = 1;
-
-/// `fmi2Status` values.
-pub mod status {
-    pub const OK: i32 = 0;
-    pub const WARNING: i32 = 1;
-    pub const DISCARD: i32 = 2;
-    pub const ERROR: i32 = 3;
-    pub const FATAL: i32 = 4;
-    pub const PENDING: i32 = 5;
-
-    /// The enumerator's name, e.g. `fmi2Error`, or `invalid(7)`.
-    pub fn name(status: i32) -> String {
-        match status {
-            OK => "fmi2OK".into(),
-            WARNING => "fmi2Warning".into(),
-            DISCARD => "fmi2Discard".into(),
-            ERROR => "fmi2Error".into(),
-            FATAL => "fmi2Fatal".into(),
-            PENDING => "fmi2Pending".into(),
-            s => format!("invalid({s})"),
-        }
-    }
-}
-
-/// `fmi2StatusKind` values.
-pub mod status_kind {
-    pub const DO_STEP_STATUS: i32 = 0;
-    pub const PENDING_STATUS: i32 = 1;
-    pub const LAST_SUCCESSFUL_TIME: i32 = 2;
-    pub const TERMINATED: i32 = 3;
-}
-
-/// The logger as this host declares it. FMI's `fmi2CallbackLogger` is C-variadic
-/// (`void (*)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...)`),
-/// and stable Rust cannot *define* a variadic function. On x86-64 System V the caller of a
-/// variadic function passes the first six integer/pointer arguments in rdi, rsi, rdx, rcx, r8,
-/// r9 exactly as for a non-variadic call (it additionally sets al = number of vector registers
-/// used, which a non-variadic callee ignores). So a non-variadic callee with a sixth
-/// pointer parameter receives the first variadic argument (r9). The FootContact FMU always
-/// logs with format `"%s"` and the message as that argument; for any other format this host
-/// records the format string itself as the message (it does not try to interpret `printf`
-/// directives whose arguments it cannot see). The same holds on Windows x64 (win64): there a
-/// variadic call passes its arguments exactly as a non-variadic one (rcx, rdx, r8, r9, then the
-/// stack; a float would also be copied to the integer register), so the sixth pointer parameter
-/// is the first variadic argument too. These are the two platforms the FMU ships for.
-pub type Fmi2CallbackLogger = unsafe extern "C" fn(
-    component_environment: Fmi2ComponentEnvironment,
-    instance_name: Fmi2String,
-    status: Fmi2Status,
-    category: Fmi2String,
-    message: Fmi2String,
-    arg0: *const c_char,
-);
-pub type Fmi2CallbackAllocateMemory = extern "C" fn(nobj: usize, size: usize) -> *mut c_void;
-pub type Fmi2CallbackFreeMemory = extern "C" fn(obj: *mut c_void);
-pub type Fmi2StepFinished = extern "C" fn(component_environment: Fmi2ComponentEnvironment, status: Fmi2Status);
-
-/// `fmi2CallbackFunctions`, field for field.
-#[repr(C)]
-#[derive(Debug, Clone, Copy)]
-pub struct Fmi2CallbackFunctions {
-    pub logger: Option<Fmi2CallbackLogger>,
-    pub allocate_memory: Option<Fmi2CallbackAllocateMemory>,
-    pub free_memory: Option<Fmi2CallbackFreeMemory>,
-    pub step_finished: Option<Fmi2StepFinished>,
-    pub component_environment: Fmi2ComponentEnvironment,
-}
-
-// The 34 function types of fmi2FunctionTypes.h.
-pub type Fmi2GetTypesPlatformFn = unsafe extern "C" fn() -> *const c_char;
-pub type Fmi2GetVersionFn = unsafe extern "C" fn() -> *const c_char;
-pub type Fmi2SetDebugLoggingFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2Boolean, usize, *const Fmi2String) -> Fmi2Status;
-pub type Fmi2InstantiateFn = unsafe extern "C" fn(
-    Fmi2String,
-    Fmi2Type,
-    Fmi2String,
-    Fmi2String,
-    *const Fmi2CallbackFunctions,
-    Fmi2Boolean,
-    Fmi2Boolean,
-) -> Fmi2Component;
-pub type Fmi2FreeInstanceFn = unsafe extern "C" fn(Fmi2Component);
-pub type Fmi2SetupExperimentFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2Boolean, Fmi2Real, Fmi2Real, Fmi2Boolean, Fmi2Real) -> Fmi2Status;
-pub type Fmi2ComponentFn = unsafe extern "C" fn(Fmi2Component) -> Fmi2Status;
-pub type Fmi2GetRealFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *mut Fmi2Real) -> Fmi2Status;
-pub type Fmi2GetIntegerFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *mut Fmi2Integer) -> Fmi2Status;
-pub type Fmi2GetBooleanFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *mut Fmi2Boolean) -> Fmi2Status;
-pub type Fmi2GetStringFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *mut Fmi2String) -> Fmi2Status;
-pub type Fmi2SetRealFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *const Fmi2Real) -> Fmi2Status;
-pub type Fmi2SetIntegerFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *const Fmi2Integer) -> Fmi2Status;
-pub type Fmi2SetBooleanFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *const Fmi2Boolean) -> Fmi2Status;
-pub type Fmi2SetStringFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *const Fmi2String) -> Fmi2Status;
-pub type Fmi2GetFmuStateFn = unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> Fmi2Status;
-pub type Fmi2SetFmuStateFn = unsafe extern "C" fn(Fmi2Component, Fmi2FmuState) -> Fmi2Status;
-pub type Fmi2FreeFmuStateFn = unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> Fmi2Status;
-pub type Fmi2SerializedFmuStateSizeFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2FmuState, *mut usize) -> Fmi2Status;
-pub type Fmi2SerializeFmuStateFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2FmuState, *mut Fmi2Byte, usize) -> Fmi2Status;
-pub type Fmi2DeSerializeFmuStateFn =
-    unsafe extern "C" fn(Fmi2Component, *const Fmi2Byte, usize, *mut Fmi2FmuState) -> Fmi2Status;
-pub type Fmi2GetDirectionalDerivativeFn = unsafe extern "C" fn(
-    Fmi2Component,
-    *const Fmi2ValueReference,
-    usize,
-    *const Fmi2ValueReference,
-    usize,
-    *const Fmi2Real,
-    *mut Fmi2Real,
-) -> Fmi2Status;
-pub type Fmi2SetRealInputDerivativesFn = unsafe extern "C" fn(
-    Fmi2Component,
-    *const Fmi2ValueReference,
-    usize,
-    *const Fmi2Integer,
-    *const Fmi2Real,
-) -> Fmi2Status;
-pub type Fmi2GetRealOutputDerivativesFn = unsafe extern "C" fn(
-    Fmi2Component,
-    *const Fmi2ValueReference,
-    usize,
-    *const Fmi2Integer,
-    *mut Fmi2Real,
-) -> Fmi2Status;
-pub type Fmi2DoStepFn = unsafe extern "C" fn(Fmi2Component, Fmi2Real, Fmi2Real, Fmi2Boolean) -> Fmi2Status;
-pub type Fmi2GetStatusFn = unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2Status) -> Fmi2Status;
-pub type Fmi2GetRealStatusFn = unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2Real) -> Fmi2Status;
-pub type Fmi2GetIntegerStatusFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2Integer) -> Fmi2Status;
-pub type Fmi2GetBooleanStatusFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2Boolean) -> Fmi2Status;
-pub type Fmi2GetStringStatusFn =
-    unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2String) -> Fmi2Status;
-
-/// The names of the 34 FMI 2.0 common + Co-Simulation functions, in `fmi2Functions.h` order.
-pub const FMI2_CS_FUNCTIONS: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-];
+// The FMI 2.0 C types (fmi2TypesPlatform.h, fmi2FunctionTypes.h), the same the FMU is written with.
+pub use fmi2_types::*;
 
 // ------------------------------------------------------------------------------------------
 // Unpacking
@@ -527,7 +323,7 @@ unsafe fn c_str_to_string(p: *const c_char) -> String {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LogRecord {
     pub instance_name: String,
-    pub status: i32,
+    pub status: Fmi2Status,
     pub category: String,
     pub message: String,
     /// The `componentEnvironment` the FMU passed (compare with [`Instance::environment`]).
@@ -558,7 +354,20 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// The logger handed to every instance; see [`Fmi2CallbackLogger`] for the variadic argument.
+/// The logger handed to every instance, as [`host_logger_callback`] gives it to the FMU.
+///
+/// FMI's `fmi2CallbackLogger` is C-variadic, and stable Rust cannot *define* a variadic
+/// function. On x86-64 System V the caller of a variadic function passes the first six
+/// integer/pointer arguments in rdi, rsi, rdx, rcx, r8, r9 exactly as for a non-variadic call
+/// (it additionally sets al = number of vector registers used, which a non-variadic callee
+/// ignores). So a non-variadic callee with a sixth pointer parameter receives the first
+/// variadic argument (r9). The FootContact FMU always logs with format `"%s"` and the message
+/// as that argument; for any other format this host records the format string itself as the
+/// message (it does not try to interpret `printf` directives whose arguments it cannot see).
+/// The same holds on Windows x64 (win64): there a variadic call passes its arguments exactly as
+/// a non-variadic one (rcx, rdx, r8, r9, then the stack; a float would also be copied to the
+/// integer register), so the sixth pointer parameter is the first variadic argument too. These
+/// are the two platforms the FMU ships for.
 ///
 /// # Safety
 /// The string arguments are null or NUL-terminated; `arg0` is a C string when `format` is "%s".
@@ -593,6 +402,21 @@ pub unsafe extern "C" fn host_logger(
             lock(stray_sink()).push(record);
         }
     });
+}
+
+/// [`host_logger`] as the `fmi2CallbackLogger` of [`Fmi2CallbackFunctions`].
+pub fn host_logger_callback() -> Fmi2CallbackLogger {
+    type Fixed = unsafe extern "C" fn(
+        Fmi2ComponentEnvironment,
+        Fmi2String,
+        Fmi2Status,
+        Fmi2String,
+        Fmi2String,
+        *const c_char,
+    );
+    // SAFETY: a variadic call of this non-variadic function passes the six arguments where it
+    // reads them on both platforms the FMU ships for (see `host_logger`).
+    unsafe { std::mem::transmute::<Fixed, Fmi2CallbackLogger>(host_logger) }
 }
 
 extern "C" fn host_calloc(nobj: usize, size: usize) -> *mut c_void {
@@ -650,7 +474,7 @@ impl Instance {
         let env = Arc::as_ptr(&sink) as *mut c_void;
         lock(live_sinks()).insert(env as usize);
         let callbacks = Box::new(Fmi2CallbackFunctions {
-            logger: Some(host_logger),
+            logger: Some(host_logger_callback()),
             allocate_memory: Some(host_calloc),
             free_memory: Some(host_free),
             step_finished: None,
@@ -674,7 +498,7 @@ impl Instance {
             let logs = lock(&sink).clone();
             let mut msg = format!("fmi2Instantiate(\"{instance_name}\") returned NULL");
             for r in logs {
-                msg.push_str(&format!("\n  [{} {}] {}", status::name(r.status), r.category, r.message));
+                msg.push_str(&format!("\n  [{:?} {}] {}", r.status, r.category, r.message));
             }
             return Err(msg);
         }
@@ -718,12 +542,12 @@ impl Instance {
     pub fn log_text(&self) -> String {
         self.logs()
             .iter()
-            .map(|r| format!("[{} {}] {}", status::name(r.status), r.category, r.message))
+            .map(|r| format!("[{:?} {}] {}", r.status, r.category, r.message))
             .collect::<Vec<_>>()
             .join("\n")
     }
 
-    pub fn set_debug_logging(&self, logging_on: bool, categories: &[&str]) -> i32 {
+    pub fn set_debug_logging(&self, logging_on: bool, categories: &[&str]) -> Fmi2Status {
         let owned: Vec<CString> =
             categories.iter().map(|c| CString::new(*c).expect("category without NUL")).collect();
         let ptrs: Vec<Fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
@@ -738,7 +562,7 @@ impl Instance {
         }
     }
 
-    pub fn setup_experiment(&self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> i32 {
+    pub fn setup_experiment(&self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Fmi2Status {
         // SAFETY: plain values.
         unsafe {
             (self.lib.fmi2SetupExperiment)(
@@ -752,27 +576,27 @@ impl Instance {
         }
     }
 
-    pub fn enter_initialization_mode(&self) -> i32 {
+    pub fn enter_initialization_mode(&self) -> Fmi2Status {
         // SAFETY: valid component.
         unsafe { (self.lib.fmi2EnterInitializationMode)(self.component) }
     }
 
-    pub fn exit_initialization_mode(&self) -> i32 {
+    pub fn exit_initialization_mode(&self) -> Fmi2Status {
         // SAFETY: valid component.
         unsafe { (self.lib.fmi2ExitInitializationMode)(self.component) }
     }
 
-    pub fn terminate(&self) -> i32 {
+    pub fn terminate(&self) -> Fmi2Status {
         // SAFETY: valid component.
         unsafe { (self.lib.fmi2Terminate)(self.component) }
     }
 
-    pub fn reset(&self) -> i32 {
+    pub fn reset(&self) -> Fmi2Status {
         // SAFETY: valid component.
         unsafe { (self.lib.fmi2Reset)(self.component) }
     }
 
-    pub fn do_step(&self, current_communication_point: f64, step_size: f64, no_set_fmu_state_prior: bool) -> i32 {
+    pub fn do_step(&self, current_communication_point: f64, step_size: f64, no_set_fmu_state_prior: bool) -> Fmi2Status {
         // SAFETY: plain values.
         unsafe {
             (self.lib.fmi2DoStep)(
@@ -784,38 +608,38 @@ impl Instance {
         }
     }
 
-    pub fn cancel_step(&self) -> i32 {
+    pub fn cancel_step(&self) -> Fmi2Status {
         // SAFETY: valid component.
         unsafe { (self.lib.fmi2CancelStep)(self.component) }
     }
 
-    pub fn set_real(&self, vr: &[u32], values: &[f64]) -> i32 {
+    pub fn set_real(&self, vr: &[u32], values: &[f64]) -> Fmi2Status {
         assert_eq!(vr.len(), values.len(), "set_real: value references and values differ in length");
         // SAFETY: both arrays hold vr.len() elements.
         unsafe { (self.lib.fmi2SetReal)(self.component, vr.as_ptr(), vr.len(), values.as_ptr()) }
     }
 
-    pub fn get_real(&self, vr: &[u32]) -> (i32, Vec<f64>) {
+    pub fn get_real(&self, vr: &[u32]) -> (Fmi2Status, Vec<f64>) {
         let mut out = vec![0.0; vr.len()];
         // SAFETY: both arrays hold vr.len() elements.
         let s = unsafe { (self.lib.fmi2GetReal)(self.component, vr.as_ptr(), vr.len(), out.as_mut_ptr()) };
         (s, out)
     }
 
-    pub fn set_integer(&self, vr: &[u32], values: &[i32]) -> i32 {
+    pub fn set_integer(&self, vr: &[u32], values: &[i32]) -> Fmi2Status {
         assert_eq!(vr.len(), values.len(), "set_integer: value references and values differ in length");
         // SAFETY: both arrays hold vr.len() elements.
         unsafe { (self.lib.fmi2SetInteger)(self.component, vr.as_ptr(), vr.len(), values.as_ptr()) }
     }
 
-    pub fn get_integer(&self, vr: &[u32]) -> (i32, Vec<i32>) {
+    pub fn get_integer(&self, vr: &[u32]) -> (Fmi2Status, Vec<i32>) {
         let mut out = vec![0; vr.len()];
         // SAFETY: both arrays hold vr.len() elements.
         let s = unsafe { (self.lib.fmi2GetInteger)(self.component, vr.as_ptr(), vr.len(), out.as_mut_ptr()) };
         (s, out)
     }
 
-    pub fn set_boolean(&self, vr: &[u32], values: &[bool]) -> i32 {
+    pub fn set_boolean(&self, vr: &[u32], values: &[bool]) -> Fmi2Status {
         assert_eq!(vr.len(), values.len(), "set_boolean: value references and values differ in length");
         let v: Vec<Fmi2Boolean> = values.iter().map(|&b| b as Fmi2Boolean).collect();
         // SAFETY: both arrays hold vr.len() elements.
@@ -823,19 +647,19 @@ impl Instance {
     }
 
     /// fmi2Boolean values as the FMU returned them (0 = false, anything else = true).
-    pub fn get_boolean(&self, vr: &[u32]) -> (i32, Vec<bool>) {
+    pub fn get_boolean(&self, vr: &[u32]) -> (Fmi2Status, Vec<bool>) {
         let (s, raw) = self.get_boolean_raw(vr);
         (s, raw.into_iter().map(|b| b != FMI2_FALSE).collect())
     }
 
-    pub fn get_boolean_raw(&self, vr: &[u32]) -> (i32, Vec<Fmi2Boolean>) {
+    pub fn get_boolean_raw(&self, vr: &[u32]) -> (Fmi2Status, Vec<Fmi2Boolean>) {
         let mut out = vec![0; vr.len()];
         // SAFETY: both arrays hold vr.len() elements.
         let s = unsafe { (self.lib.fmi2GetBoolean)(self.component, vr.as_ptr(), vr.len(), out.as_mut_ptr()) };
         (s, out)
     }
 
-    pub fn set_string(&self, vr: &[u32], values: &[&str]) -> i32 {
+    pub fn set_string(&self, vr: &[u32], values: &[&str]) -> Fmi2Status {
         assert_eq!(vr.len(), values.len(), "set_string: value references and values differ in length");
         let owned: Vec<CString> = values.iter().map(|v| CString::new(*v).expect("string without NUL")).collect();
         let ptrs: Vec<Fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
@@ -845,7 +669,7 @@ impl Instance {
 
     /// Strings are copied right after the call (the FMU owns the returned memory). A null
     /// pointer from the FMU becomes "".
-    pub fn get_string(&self, vr: &[u32]) -> (i32, Vec<String>) {
+    pub fn get_string(&self, vr: &[u32]) -> (Fmi2Status, Vec<String>) {
         let mut out: Vec<Fmi2String> = vec![std::ptr::null(); vr.len()];
         // SAFETY: both arrays hold vr.len() elements.
         let s = unsafe { (self.lib.fmi2GetString)(self.component, vr.as_ptr(), vr.len(), out.as_mut_ptr()) };
@@ -854,42 +678,42 @@ impl Instance {
         (s, strings)
     }
 
-    pub fn get_status(&self, kind: i32) -> (i32, i32) {
-        let mut v: Fmi2Status = -1;
+    pub fn get_status(&self, kind: Fmi2StatusKind) -> (Fmi2Status, Fmi2Status) {
+        let mut v = Fmi2Status(-1);
         // SAFETY: v is a valid out pointer.
         let s = unsafe { (self.lib.fmi2GetStatus)(self.component, kind, &mut v) };
         (s, v)
     }
 
-    pub fn get_real_status(&self, kind: i32) -> (i32, f64) {
+    pub fn get_real_status(&self, kind: Fmi2StatusKind) -> (Fmi2Status, f64) {
         let mut v = f64::NAN;
         // SAFETY: v is a valid out pointer.
         let s = unsafe { (self.lib.fmi2GetRealStatus)(self.component, kind, &mut v) };
         (s, v)
     }
 
-    pub fn get_integer_status(&self, kind: i32) -> (i32, i32) {
+    pub fn get_integer_status(&self, kind: Fmi2StatusKind) -> (Fmi2Status, i32) {
         let mut v = 0;
         // SAFETY: v is a valid out pointer.
         let s = unsafe { (self.lib.fmi2GetIntegerStatus)(self.component, kind, &mut v) };
         (s, v)
     }
 
-    pub fn get_boolean_status(&self, kind: i32) -> (i32, bool) {
+    pub fn get_boolean_status(&self, kind: Fmi2StatusKind) -> (Fmi2Status, bool) {
         let mut v = 0;
         // SAFETY: v is a valid out pointer.
         let s = unsafe { (self.lib.fmi2GetBooleanStatus)(self.component, kind, &mut v) };
         (s, v != FMI2_FALSE)
     }
 
-    pub fn get_string_status(&self, kind: i32) -> (i32, String) {
+    pub fn get_string_status(&self, kind: Fmi2StatusKind) -> (Fmi2Status, String) {
         let mut v: Fmi2String = std::ptr::null();
         // SAFETY: v is a valid out pointer; the result is copied at once.
         let s = unsafe { (self.lib.fmi2GetStringStatus)(self.component, kind, &mut v) };
         (s, unsafe { c_str_to_string(v) })
     }
 
-    pub fn get_fmu_state(&self) -> (i32, FmuState) {
+    pub fn get_fmu_state(&self) -> (Fmi2Status, FmuState) {
         let mut st: Fmi2FmuState = std::ptr::null_mut();
         // SAFETY: st is a valid out pointer (null: "allocate a new state").
         let s = unsafe { (self.lib.fmi2GetFMUstate)(self.component, &mut st) };
@@ -897,23 +721,23 @@ impl Instance {
     }
 
     /// Overwrites `state` in place (FMI allows reusing an allocated state).
-    pub fn get_fmu_state_into(&self, state: &mut FmuState) -> i32 {
+    pub fn get_fmu_state_into(&self, state: &mut FmuState) -> Fmi2Status {
         // SAFETY: state.0 is null or a state of this instance.
         unsafe { (self.lib.fmi2GetFMUstate)(self.component, &mut state.0) }
     }
 
-    pub fn set_fmu_state(&self, state: FmuState) -> i32 {
+    pub fn set_fmu_state(&self, state: FmuState) -> Fmi2Status {
         // SAFETY: the FMU validates its own state pointers as far as it can.
         unsafe { (self.lib.fmi2SetFMUstate)(self.component, state.0) }
     }
 
     /// Frees the state and sets it to null (as the FMU does through the pointer).
-    pub fn free_fmu_state(&self, state: &mut FmuState) -> i32 {
+    pub fn free_fmu_state(&self, state: &mut FmuState) -> Fmi2Status {
         // SAFETY: state.0 is null or a state of this instance.
         unsafe { (self.lib.fmi2FreeFMUstate)(self.component, &mut state.0) }
     }
 
-    pub fn serialized_fmu_state_size(&self, state: FmuState) -> (i32, usize) {
+    pub fn serialized_fmu_state_size(&self, state: FmuState) -> (Fmi2Status, usize) {
         let mut size = 0usize;
         // SAFETY: size is a valid out pointer.
         let s = unsafe { (self.lib.fmi2SerializedFMUstateSize)(self.component, state.0, &mut size) };
@@ -921,9 +745,9 @@ impl Instance {
     }
 
     /// `fmi2SerializedFMUstateSize` then `fmi2SerializeFMUstate`; the first non-OK status ends it.
-    pub fn serialize_fmu_state(&self, state: FmuState) -> (i32, Vec<u8>) {
+    pub fn serialize_fmu_state(&self, state: FmuState) -> (Fmi2Status, Vec<u8>) {
         let (s, size) = self.serialized_fmu_state_size(state);
-        if s != status::OK {
+        if s != Fmi2Status::OK {
             return (s, Vec::new());
         }
         let mut bytes = vec![0u8; size];
@@ -934,7 +758,7 @@ impl Instance {
         (s, bytes)
     }
 
-    pub fn deserialize_fmu_state(&self, bytes: &[u8]) -> (i32, FmuState) {
+    pub fn deserialize_fmu_state(&self, bytes: &[u8]) -> (Fmi2Status, FmuState) {
         let mut st: Fmi2FmuState = std::ptr::null_mut();
         // SAFETY: bytes holds bytes.len() bytes; st is a valid out pointer.
         let s = unsafe {
@@ -949,7 +773,7 @@ impl Instance {
     }
 
     /// d(unknowns)/d(knowns) · seed.
-    pub fn get_directional_derivative(&self, unknowns: &[u32], knowns: &[u32], seed: &[f64]) -> (i32, Vec<f64>) {
+    pub fn get_directional_derivative(&self, unknowns: &[u32], knowns: &[u32], seed: &[f64]) -> (Fmi2Status, Vec<f64>) {
         assert_eq!(knowns.len(), seed.len(), "get_directional_derivative: knowns and seed differ in length");
         let mut out = vec![0.0; unknowns.len()];
         // SAFETY: array lengths as passed.
@@ -967,7 +791,7 @@ impl Instance {
         (s, out)
     }
 
-    pub fn set_real_input_derivatives(&self, vr: &[u32], orders: &[i32], values: &[f64]) -> i32 {
+    pub fn set_real_input_derivatives(&self, vr: &[u32], orders: &[i32], values: &[f64]) -> Fmi2Status {
         assert!(vr.len() == orders.len() && vr.len() == values.len(), "set_real_input_derivatives: lengths differ");
         // SAFETY: all arrays hold vr.len() elements.
         unsafe {
@@ -975,7 +799,7 @@ impl Instance {
         }
     }
 
-    pub fn get_real_output_derivatives(&self, vr: &[u32], orders: &[i32]) -> (i32, Vec<f64>) {
+    pub fn get_real_output_derivatives(&self, vr: &[u32], orders: &[i32]) -> (Fmi2Status, Vec<f64>) {
         assert_eq!(vr.len(), orders.len(), "get_real_output_derivatives: lengths differ");
         let mut out = vec![0.0; vr.len()];
         // SAFETY: all arrays hold vr.len() elements.
@@ -1255,41 +1079,40 @@ mod tests {
         let cat = CString::new("logStatusError").unwrap();
         let fmt = CString::new("%s").unwrap();
         let msg = CString::new("hello 100%").unwrap();
-        unsafe { host_logger(env, name.as_ptr(), status::ERROR, cat.as_ptr(), fmt.as_ptr(), msg.as_ptr()) };
+        unsafe { host_logger(env, name.as_ptr(), Fmi2Status::ERROR, cat.as_ptr(), fmt.as_ptr(), msg.as_ptr()) };
         let other = CString::new("plain text").unwrap();
-        unsafe { host_logger(env, name.as_ptr(), status::OK, cat.as_ptr(), other.as_ptr(), std::ptr::null()) };
+        unsafe { host_logger(env, name.as_ptr(), Fmi2Status::OK, cat.as_ptr(), other.as_ptr(), std::ptr::null()) };
         lock(live_sinks()).remove(&(env as usize));
         // After deregistration the record is stray, not written through a dangling pointer.
-        unsafe { host_logger(env, std::ptr::null(), status::WARNING, cat.as_ptr(), fmt.as_ptr(), msg.as_ptr()) };
+        unsafe { host_logger(env, std::ptr::null(), Fmi2Status::WARNING, cat.as_ptr(), fmt.as_ptr(), msg.as_ptr()) };
         let recs = lock(&sink).clone();
         assert_eq!(recs.len(), 2);
         assert_eq!(
             recs[0],
             LogRecord {
                 instance_name: "inst".into(),
-                status: status::ERROR,
+                status: Fmi2Status::ERROR,
                 category: "logStatusError".into(),
                 message: "hello 100%".into(),
                 environment: env as usize
             }
         );
         assert_eq!(recs[1].message, "plain text");
-        assert!(stray_logs().iter().any(|r| r.environment == env as usize && r.status == status::WARNING));
+        assert!(stray_logs().iter().any(|r| r.environment == env as usize && r.status == Fmi2Status::WARNING));
     }
 
     #[test]
     fn logger_reads_the_first_variadic_argument_when_called_variadically() {
         // What an FMU does: call the logger through the variadic fmi2CallbackLogger type.
-        type Variadic = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
         let sink: LogSink = Arc::new(Mutex::new(Vec::new()));
         let env = Arc::as_ptr(&sink) as *mut c_void;
         lock(live_sinks()).insert(env as usize);
-        let f: Variadic = unsafe { std::mem::transmute::<Fmi2CallbackLogger, Variadic>(host_logger) };
+        let f = host_logger_callback();
         let name = CString::new("v").unwrap();
         let cat = CString::new("logAll").unwrap();
         let fmt = CString::new("%s").unwrap();
         let msg = CString::new("via varargs").unwrap();
-        unsafe { f(env, name.as_ptr(), status::OK, cat.as_ptr(), fmt.as_ptr(), msg.as_ptr()) };
+        unsafe { f(env, name.as_ptr(), Fmi2Status::OK, cat.as_ptr(), fmt.as_ptr(), msg.as_ptr()) };
         lock(live_sinks()).remove(&(env as usize));
         let recs = lock(&sink).clone();
         assert_eq!(recs.len(), 1);

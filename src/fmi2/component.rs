@@ -77,7 +77,7 @@ impl Component {
     }
 
     pub fn log(&self, status: Fmi2Status, category: &'static str, message: &str) {
-        let always = matches!(status, Fmi2Status::Error | Fmi2Status::Fatal | Fmi2Status::Warning);
+        let always = matches!(status, Fmi2Status::ERROR | Fmi2Status::FATAL | Fmi2Status::WARNING);
         if !(always || self.category_enabled(category)) {
             return;
         }
@@ -100,18 +100,18 @@ impl Component {
     }
 
     pub fn log_error(&self, message: &str) {
-        self.log(Fmi2Status::Error, LogCategory::StatusError.name(), message);
+        self.log(Fmi2Status::ERROR, LogCategory::StatusError.name(), message);
     }
 
     /// Logs under `logStatusDiscard` with status fmi2Discard (the logger is called only when
     /// that category is on, as the standard asks for fmi2Discard).
     pub fn log_discard(&self, message: &str) {
-        self.log(Fmi2Status::Discard, LogCategory::StatusDiscard.name(), message);
+        self.log(Fmi2Status::DISCARD, LogCategory::StatusDiscard.name(), message);
     }
 
     pub fn log_call(&self, message: impl FnOnce() -> String) {
         if self.category_enabled(LogCategory::Calls.name()) {
-            self.log(Fmi2Status::Ok, LogCategory::Calls.name(), &message());
+            self.log(Fmi2Status::OK, LogCategory::Calls.name(), &message());
         }
     }
 }

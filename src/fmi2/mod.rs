@@ -14,8 +14,10 @@
 mod component;
 mod fmu_state;
 mod resource_uri;
+mod signatures;
 mod state_machine;
-pub mod types;
+/// The FMI 2.0 C types the functions below are declared with, shared with the host crate.
+pub use fmi2_types as types;
 
 use std::os::raw::{c_char, c_int};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -63,7 +65,7 @@ fn guarded_call(
     body: impl FnOnce(&mut Component) -> Result<Fmi2Status, String>,
 ) -> Fmi2Status {
     if c.is_null() {
-        return Fmi2Status::Error;
+        return Fmi2Status::ERROR;
     }
     let component = c as *mut Component;
     let outcome = catch_unwind(AssertUnwindSafe(|| {
@@ -72,14 +74,14 @@ fn guarded_call(
         let comp = unsafe { &mut *component };
         if !allowed.contains(comp.state) {
             comp.log_error(&format!("{function} is not allowed in state {:?}", comp.state));
-            return Fmi2Status::Error;
+            return Fmi2Status::ERROR;
         }
         comp.log_call(describe);
         match body(comp) {
             Ok(status) => status,
             Err(message) => {
                 comp.log_error(&format!("{function}: {message}"));
-                Fmi2Status::Error
+                Fmi2Status::ERROR
             }
         }
     }));
@@ -88,7 +90,7 @@ fn guarded_call(
         let comp = unsafe { &mut *component };
         comp.state = State::Error;
         comp.log_error(&format!("{function}: internal error: {}", panic_message(payload.as_ref())));
-        Fmi2Status::Error
+        Fmi2Status::ERROR
     })
 }
 
@@ -146,7 +148,7 @@ pub extern "C" fn fmi2SetDebugLogging(
             .map(|(i, &p)| from_c(p).ok_or_else(|| format!("categories[{i}] is NULL")))
             .collect::<Result<Vec<_>, _>>()?;
         comp.set_debug_logging(logging_on != FMI2_FALSE, &names)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -192,13 +194,13 @@ pub extern "C" fn fmi2Instantiate(
             None => {}
             Some(uri) => match resource_path(&uri) {
                 Ok(path) => {
-                    comp.log(Fmi2Status::Ok, LogCategory::Events.name(), &format!("fmi2Instantiate: resources in {}", path.display()));
+                    comp.log(Fmi2Status::OK, LogCategory::Events.name(), &format!("fmi2Instantiate: resources in {}", path.display()));
                     comp.engine.set_resource_dir(Some(path.clone()));
                     comp.resource_dir = Some(path);
                 }
                 // Only a relative parameters.file needs the resources, so an unusable location
                 // is reported here and fails only such a file.
-                Err(message) => comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &format!("fmi2Instantiate: {message}")),
+                Err(message) => comp.log(Fmi2Status::WARNING, LogCategory::StatusWarning.name(), &format!("fmi2Instantiate: {message}")),
             },
         }
         comp.log_call(|| format!("fmi2Instantiate: instance \"{}\"", comp.instance_name));
@@ -230,7 +232,7 @@ pub extern "C" fn fmi2SetupExperiment(
     guarded(c, "fmi2SetupExperiment", INSTANTIATED, |comp| {
         let stop = (stop_time_defined != FMI2_FALSE).then_some(stop_time);
         comp.engine.setup_experiment(start_time, stop).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -238,7 +240,7 @@ pub extern "C" fn fmi2SetupExperiment(
 pub extern "C" fn fmi2EnterInitializationMode(c: Fmi2Component) -> Fmi2Status {
     guarded(c, "fmi2EnterInitializationMode", INSTANTIATED, |comp| {
         comp.state = State::InitializationMode;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -255,9 +257,9 @@ pub extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
                 model.friction_law,
                 model.floor
             );
-            comp.log(Fmi2Status::Ok, LogCategory::Events.name(), &message);
+            comp.log(Fmi2Status::OK, LogCategory::Events.name(), &message);
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -265,7 +267,7 @@ pub extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
 pub extern "C" fn fmi2Terminate(c: Fmi2Component) -> Fmi2Status {
     guarded(c, "fmi2Terminate", STEPPED, |comp| {
         comp.state = State::Terminated;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -278,8 +280,8 @@ pub extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
         comp.engine.set_resource_dir(comp.resource_dir.clone());
         comp.string_values.clear();
         comp.state = State::Instantiated;
-        comp.log(Fmi2Status::Ok, LogCategory::Events.name(), "reset: all variables at their start values");
-        Ok(Fmi2Status::Ok)
+        comp.log(Fmi2Status::OK, LogCategory::Events.name(), "reset: all variables at their start values");
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -293,7 +295,7 @@ pub extern "C" fn fmi2GetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, n
         for (out, &r) in values.iter_mut().zip(vrs) {
             *out = comp.engine.get_real(r).map_err(|e| e.message)?;
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -305,7 +307,7 @@ pub extern "C" fn fmi2GetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference
         for (out, &r) in values.iter_mut().zip(vrs) {
             *out = comp.engine.get_integer(r).map_err(|e| e.message)?;
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -317,7 +319,7 @@ pub extern "C" fn fmi2GetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference
         for (out, &r) in values.iter_mut().zip(vrs) {
             *out = if comp.engine.get_boolean(r).map_err(|e| e.message)? { FMI2_TRUE } else { FMI2_FALSE };
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -334,7 +336,7 @@ pub extern "C" fn fmi2GetString(c: Fmi2Component, vr: *const Fmi2ValueReference,
         for (out, s) in values.iter_mut().zip(&comp.string_values) {
             *out = s.as_ptr();
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -344,7 +346,7 @@ pub extern "C" fn fmi2SetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, n
         let vrs = input_slice(vr, nvr, "vr")?;
         let values = input_slice(value, nvr, "value")?;
         comp.engine.set_reals(vrs, values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -354,7 +356,7 @@ pub extern "C" fn fmi2SetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference
         let vrs = input_slice(vr, nvr, "vr")?;
         let values = input_slice(value, nvr, "value")?;
         comp.engine.set_integers(vrs, values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -364,7 +366,7 @@ pub extern "C" fn fmi2SetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference
         let vrs = input_slice(vr, nvr, "vr")?;
         let values: Vec<bool> = input_slice(value, nvr, "value")?.iter().map(|&b| b != FMI2_FALSE).collect();
         comp.engine.set_booleans(vrs, &values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -379,7 +381,7 @@ pub extern "C" fn fmi2SetString(c: Fmi2Component, vr: *const Fmi2ValueReference,
             .collect::<Result<Vec<_>, _>>()?;
         let values: Vec<&str> = values.iter().map(String::as_str).collect();
         comp.engine.set_strings(vrs, &values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -396,7 +398,7 @@ pub extern "C" fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) ->
             // The standard lets the host hand back a state of this instance for reuse.
             comp.saved_states.replace(*slot, saved)?;
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -409,7 +411,7 @@ pub extern "C" fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2
         // Where the resources are is the instance's, not part of a (possibly foreign) state.
         comp.engine.set_resource_dir(comp.resource_dir.clone());
         comp.state = machine;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -421,7 +423,7 @@ pub extern "C" fn fmi2FreeFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -
             comp.saved_states.free(*slot)?;
             *slot = std::ptr::null_mut();
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -430,7 +432,7 @@ pub extern "C" fn fmi2SerializedFMUstateSize(c: Fmi2Component, state: Fmi2FmuSta
     guarded(c, "fmi2SerializedFMUstateSize", ANY_BUT_FATAL, |comp| {
         let size = out_value(size, "size")?;
         *size = comp.saved_states.get(state)?.to_bytes().len();
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -446,7 +448,7 @@ pub extern "C" fn fmi2SerializeFMUstate(c: Fmi2Component, state: Fmi2FmuState, b
         }
         let out = output_slice(bytes as *mut u8, size, "serializedState")?;
         out.copy_from_slice(&serialized);
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -457,7 +459,7 @@ pub extern "C" fn fmi2DeSerializeFMUstate(c: Fmi2Component, bytes: *const Fmi2By
         let input = input_slice(bytes as *const u8, size, "serializedState")?;
         let saved = SavedState::from_bytes(input)?;
         *slot = comp.saved_states.insert(saved);
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -477,7 +479,7 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
         let seed = input_slice(dv_known, n_known, "dvKnown")?;
         let values = output_slice(dv_unknown, n_unknown, "dvUnknown")?;
         comp.engine.directional_derivative(unknowns, knowns, seed, values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -496,7 +498,7 @@ pub extern "C" fn fmi2SetRealInputDerivatives(
         let orders = input_slice(order, nvr, "order")?;
         let values = input_slice(value, nvr, "value")?;
         comp.engine.set_input_derivatives(vrs, orders, values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -513,7 +515,7 @@ pub extern "C" fn fmi2GetRealOutputDerivatives(
         let orders = input_slice(order, nvr, "order")?;
         let values = output_slice(value, nvr, "value")?;
         comp.engine.output_derivatives(vrs, orders, values).map_err(|e| e.message)?;
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -532,8 +534,8 @@ pub extern "C" fn fmi2DoStep(
             let message = format!(
                 "fmi2DoStep: communicationStepSize = 0 is not allowed by FMI 2.0; the outputs were evaluated at t = {current_communication_point} for the current inputs, time not advanced"
             );
-            comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &message);
-            return Ok(Fmi2Status::Warning);
+            comp.log(Fmi2Status::WARNING, LogCategory::StatusWarning.name(), &message);
+            return Ok(Fmi2Status::WARNING);
         }
         comp.engine
             .do_step(current_communication_point, communication_step_size)
@@ -542,10 +544,10 @@ pub extern "C" fn fmi2DoStep(
             log_contact_events(comp);
         }
         if let Some(warning) = comp.engine.step_warning().map(str::to_owned) {
-            comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &format!("fmi2DoStep: {warning}"));
-            return Ok(Fmi2Status::Warning);
+            comp.log(Fmi2Status::WARNING, LogCategory::StatusWarning.name(), &format!("fmi2DoStep: {warning}"));
+            return Ok(Fmi2Status::WARNING);
         }
-        Ok(Fmi2Status::Ok)
+        Ok(Fmi2Status::OK)
     })
 }
 
@@ -556,7 +558,7 @@ fn log_contact_events(comp: &mut Component) {
     for e in events {
         let what = if e.onset { "touches down (contact onset)" } else { "lifts off" };
         let message = format!("t = {} s: sphere[{}] ({}) {what}", e.time, e.sphere + 1, names[e.sphere]);
-        comp.log(Fmi2Status::Ok, LogCategory::ContactEvents.name(), &message);
+        comp.log(Fmi2Status::OK, LogCategory::ContactEvents.name(), &message);
     }
 }
 
@@ -594,7 +596,7 @@ pub extern "C" fn fmi2GetStatus(c: Fmi2Component, kind: c_int, value: *mut Fmi2S
     guarded(c, "fmi2GetStatus", STATUS_QUERY, |comp| {
         out_value(value, "value")?;
         status_query(comp, "fmi2GetStatus", kind);
-        Ok(Fmi2Status::Discard)
+        Ok(Fmi2Status::DISCARD)
     })
 }
 
@@ -604,10 +606,10 @@ pub extern "C" fn fmi2GetRealStatus(c: Fmi2Component, kind: c_int, value: *mut F
         let value = out_value(value, "value")?;
         if kind == FMI2_LAST_SUCCESSFUL_TIME {
             *value = comp.engine.time();
-            return Ok(Fmi2Status::Ok);
+            return Ok(Fmi2Status::OK);
         }
         status_query(comp, "fmi2GetRealStatus", kind);
-        Ok(Fmi2Status::Discard)
+        Ok(Fmi2Status::DISCARD)
     })
 }
 
@@ -617,7 +619,7 @@ pub extern "C" fn fmi2GetIntegerStatus(c: Fmi2Component, kind: c_int, value: *mu
         out_value(value, "value")?;
         // FMI 2.0 defines no Integer status.
         status_query(comp, "fmi2GetIntegerStatus", kind);
-        Ok(Fmi2Status::Discard)
+        Ok(Fmi2Status::DISCARD)
     })
 }
 
@@ -628,10 +630,10 @@ pub extern "C" fn fmi2GetBooleanStatus(c: Fmi2Component, kind: c_int, value: *mu
         if kind == FMI2_TERMINATED {
             // The foot never asks the master to end the simulation.
             *value = FMI2_FALSE;
-            return Ok(Fmi2Status::Ok);
+            return Ok(Fmi2Status::OK);
         }
         status_query(comp, "fmi2GetBooleanStatus", kind);
-        Ok(Fmi2Status::Discard)
+        Ok(Fmi2Status::DISCARD)
     })
 }
 
@@ -640,6 +642,6 @@ pub extern "C" fn fmi2GetStringStatus(c: Fmi2Component, kind: c_int, value: *mut
     guarded(c, "fmi2GetStringStatus", STATUS_QUERY, |comp| {
         out_value(value, "value")?;
         status_query(comp, "fmi2GetStringStatus", kind);
-        Ok(Fmi2Status::Discard)
+        Ok(Fmi2Status::DISCARD)
     })
 }

@@ -7,7 +7,7 @@ pub mod oracle;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
-use fmi2_host::{unpack_fmu, FmuLibrary, Instance};
+use fmi2_host::{unpack_fmu, Fmi2Status, FmuLibrary, Instance};
 
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -102,7 +102,7 @@ pub const WINDOWS_SYSTEM_DLLS: [&str; 7] = [
     "ws2_32.dll",
 ];
 
-pub const OK: i32 = 0;
-pub const WARNING: i32 = 1;
-pub const DISCARD: i32 = 2;
-pub const ERROR: i32 = 3;
+pub const OK: Fmi2Status = Fmi2Status::OK;
+pub const WARNING: Fmi2Status = Fmi2Status::WARNING;
+pub const DISCARD: Fmi2Status = Fmi2Status::DISCARD;
+pub const ERROR: Fmi2Status = Fmi2Status::ERROR;

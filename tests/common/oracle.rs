@@ -15,7 +15,7 @@
 //! - an FMU state holds the whole instance, its place in the state machine included.
 #![allow(dead_code)]
 
-use fmi2_host::{status, FmuState, Fmi2FmuState, Instance};
+use fmi2_host::{Fmi2FmuState, Fmi2Status, FmuState, Instance};
 use footcontact::engine::COMMUNICATION_POINT_TOLERANCE;
 use model_description::{variables, Causality, Start, Variability, VariableType, CO_SIMULATION, LOG_CATEGORIES};
 
@@ -241,14 +241,21 @@ impl Call {
 }
 
 /// What a call returned besides its status.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
-    pub status: i32,
+    pub status: Fmi2Status,
     pub reals: Vec<f64>,
     pub integers: Vec<i32>,
     pub booleans: Vec<i32>,
     pub strings: Vec<String>,
     pub size: usize,
+}
+
+impl Default for Outcome {
+    /// Every outcome sets its status; -1 is none of fmi2Status's values.
+    fn default() -> Outcome {
+        Outcome { status: Fmi2Status(-1), reals: Vec::new(), integers: Vec::new(), booleans: Vec::new(), strings: Vec::new(), size: 0 }
+    }
 }
 
 /// The FMU states and serialized buffers a harness holds for one instance.
@@ -346,7 +353,7 @@ pub fn execute(inst: &Instance, slots: &mut Slots, call: &Call) -> Outcome {
             let status = unsafe {
                 (inst.library().fmi2SerializeFMUstate)(inst.raw_component(), state.0, bytes.as_mut_ptr().cast(), size)
             };
-            if status == status::OK {
+            if status == Fmi2Status::OK {
                 slots.bytes[*slot] = bytes;
             }
             only(status)
@@ -374,7 +381,7 @@ pub fn execute(inst: &Instance, slots: &mut Slots, call: &Call) -> Outcome {
         Call::CancelStep => only(inst.cancel_step()),
         Call::GetStatus(kind) => {
             let (status, value) = inst.get_status(*kind);
-            Outcome { status, integers: vec![value], ..Outcome::default() }
+            Outcome { status, integers: vec![value.0], ..Outcome::default() }
         }
         Call::GetRealStatus(kind) => {
             let (status, value) = inst.get_real_status(*kind);
@@ -390,7 +397,7 @@ pub fn execute(inst: &Instance, slots: &mut Slots, call: &Call) -> Outcome {
 }
 
 /// A get or set with a NULL value array and `vrs.len()` > 0 (raw: the host wrappers never pass NULL).
-pub fn null_values(inst: &Instance, f: Function, vrs: &[u32]) -> i32 {
+pub fn null_values(inst: &Instance, f: Function, vrs: &[u32]) -> Fmi2Status {
     let lib = inst.library();
     let c = inst.raw_component();
     let (vr, n) = (vrs.as_ptr(), vrs.len());
@@ -612,11 +619,11 @@ impl Model {
     }
 
     /// The status the FMU must return for `call`; updates the model as the FMU must update itself.
-    pub fn apply(&mut self, call: &Call) -> i32 {
-        const OK: i32 = status::OK;
-        const ERROR: i32 = status::ERROR;
-        const DISCARD: i32 = status::DISCARD;
-        const WARNING: i32 = status::WARNING;
+    pub fn apply(&mut self, call: &Call) -> Fmi2Status {
+        const OK: Fmi2Status = Fmi2Status::OK;
+        const ERROR: Fmi2Status = Fmi2Status::ERROR;
+        const DISCARD: Fmi2Status = Fmi2Status::DISCARD;
+        const WARNING: Fmi2Status = Fmi2Status::WARNING;
         self.coupled_step = false;
         let f = call.function();
         if !allowed(f, self.state) {
@@ -826,7 +833,7 @@ impl Model {
 
     /// Checks the values an OK call returned against the model (`Err` says what differs).
     pub fn check_values(&self, call: &Call, out: &Outcome) -> Result<(), String> {
-        if out.status != status::OK {
+        if out.status != Fmi2Status::OK {
             return Ok(());
         }
         match call {
@@ -895,26 +902,25 @@ pub fn check(inst: &Instance, slots: &mut Slots, model: &mut Model, call: &Call)
     let expected = model.apply(call);
     let logs = inst.logs();
     let context = || format!("{call:?} in state {before:?}");
-    let unresolved_coupling = model.coupled_step && expected == status::OK && out.status == status::WARNING;
+    let unresolved_coupling = model.coupled_step && expected == Fmi2Status::OK && out.status == Fmi2Status::WARNING;
     if out.status != expected && !unresolved_coupling {
         return Err(format!(
-            "{}: status {} but the model expects {}; log: {logs:?}",
+            "{}: status {:?} but the model expects {expected:?}; log: {logs:?}",
             context(),
-            status::name(out.status),
-            status::name(expected)
+            out.status,
         ));
     }
-    let errors: Vec<_> = logs.iter().filter(|r| r.status == status::ERROR).collect();
-    if out.status == status::ERROR {
+    let errors: Vec<_> = logs.iter().filter(|r| r.status == Fmi2Status::ERROR).collect();
+    if out.status == Fmi2Status::ERROR {
         let name = c_name(call.function());
         if !errors.iter().any(|r| r.message.starts_with(name) && r.category == "logStatusError") {
             return Err(format!("{}: fmi2Error without a logged error naming {name}: {logs:?}", context()));
         }
     } else if !errors.is_empty() {
-        return Err(format!("{}: status {} but errors were logged: {errors:?}", context(), status::name(out.status)));
+        return Err(format!("{}: status {:?} but errors were logged: {errors:?}", context(), out.status));
     }
-    if out.status == status::WARNING
-        && !logs.iter().any(|r| r.status == status::WARNING && r.category == "logStatusWarning" && r.message.starts_with(c_name(call.function())))
+    if out.status == Fmi2Status::WARNING
+        && !logs.iter().any(|r| r.status == Fmi2Status::WARNING && r.category == "logStatusWarning" && r.message.starts_with(c_name(call.function())))
     {
         return Err(format!("{}: fmi2Warning without a logged warning naming the function: {logs:?}", context()));
     }
