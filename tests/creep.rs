@@ -99,12 +99,26 @@ fn push(model: &ContactModel, push: f64) -> Run {
     Run { at_1, at_5, at_10: x, last: result }
 }
 
+/// Whitespace collapsed to single spaces (the docs wrap their sentences anywhere).
+fn flat(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// docs/validation.md's "## Creep" section, flattened.
+fn creep_section() -> String {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/validation.md")).expect("docs/validation.md");
+    let start = doc.find("## Creep").expect("docs/validation.md: no \"## Creep\" section");
+    let rest = &doc[start..];
+    flat(&rest[..rest[2..].find("\n## ").map_or(rest.len(), |e| e + 2)])
+}
+
 #[test]
 fn the_anchor_law_holds_a_pushed_foot_still_where_the_regularised_laws_creep() {
     let opensim = FrictionLaw::OpenSim { static_coefficient: 0.8, dynamic_coefficient: 0.8, viscous_coefficient: 0.5, transition_velocity: 0.2 };
     let coulomb_viscous = FrictionLaw::CoulombViscous { coulomb: 0.8, viscous: 0.0, transition_velocity: 0.05 };
     // (law, its static coefficient: the largest friction it gives per unit normal force)
     let regularised = [("opensim", opensim, 0.8), ("coulomb_viscous", coulomb_viscous, 0.8), ("stribeck", friction_study_table_1(), 0.25 * 1.2)];
+    let mut crept = Vec::new();
     for (name, law, mu_s) in regularised {
         let run = push(&model(law), 0.5 * mu_s * LOAD);
         eprintln!("{name}: x(1 s) = {:.3e} m, x(5 s) = {:.3e} m, x(10 s) = {:.3e} m", run.at_1, run.at_5, run.at_10);
@@ -113,6 +127,7 @@ fn the_anchor_law_holds_a_pushed_foot_still_where_the_regularised_laws_creep() {
         let speed_late = (run.at_10 - run.at_5) / 5.0;
         let speed_mid = (run.at_5 - run.at_1) / 4.0;
         assert!((speed_late - speed_mid).abs() < 0.01 * speed_late, "{name}: steady creep {speed_mid} vs {speed_late} m/s");
+        crept.push(run.at_10);
     }
 
     let run = push(&model(FrictionLaw::ElasticAnchor(anchor_law())), 0.5 * 0.8 * LOAD);
@@ -121,8 +136,19 @@ fn the_anchor_law_holds_a_pushed_foot_still_where_the_regularised_laws_creep() {
     let deflection = 0.5 * 0.8 * LOAD / (4.0 * anchor_law().stiffness);
     assert!(run.at_10.abs() < 1e-3, "{}", run.at_10);
     assert!((run.at_10 - deflection).abs() < 1e-9, "{} vs {deflection}", run.at_10);
-    assert!((run.at_10 - run.at_5).abs() < 1e-12, "no creep: {} → {}", run.at_5, run.at_10);
+    assert!((run.at_10 - run.at_1).abs() < 1e-12, "no creep from 1 s on: {} → {}", run.at_1, run.at_10);
     assert!((run.last.ground.force.x + 0.5 * 0.8 * LOAD).abs() < 1e-6, "friction balances the push: {}", run.last.ground.force.x);
+
+    // docs/validation.md quotes these displacements at x(10 s), at the precision it gives them.
+    let quoted = format!(
+        "the OpenSim law creeps {:.2} m, Coulomb + viscous {:.2} m, Stribeck (Table 1) {:.0} µm, each growing in proportion to time; the elastic anchor {:.2} mm,",
+        crept[0],
+        crept[1],
+        1e6 * crept[2],
+        1e3 * run.at_10
+    );
+    let doc = creep_section();
+    assert!(doc.contains(&quoted), "docs/validation.md \"## Creep\" should say:\n  {quoted}\nit says:\n  {doc}");
 }
 
 #[test]

@@ -4,7 +4,9 @@
 //!
 //! Checked: the README's "it prints" excerpt line by line against `walk`'s output (its wall time
 //! masked); the walk table of docs/validation.md and the default-parameter rows of its validate
-//! table cell by cell against `summary.json`; the dynamics table and its sentences against
+//! table cell by cell against `summary.json`; the identified rows of the validate table and the
+//! figures of its text against `validate_summary.json` (default config and
+//! `cli/config/identify-robust.json`); the dynamics table and its sentences against
 //! `dynamics_summary.json` (default, `--knee-filter zero-lag`, `--formulation natural`).
 
 use serde_json::Value;
@@ -222,4 +224,122 @@ fn dynamics_figures_in_the_docs_are_the_commands() {
         st(1, "ap_rms")
     );
     assert!(text.contains(&zero_lag), "validation.md: expected {zero_lag:?}");
+}
+
+/// A validate-table row's cells as the docs write them for one stance of `run_stats`: the
+/// identified runs give ML with its % of the peak-to-peak.
+fn identified_cells(st: &Value) -> Vec<String> {
+    vec![
+        format!("{:.0} N ({:.1} %)", f(&st["vertical"]["rms_error"]), f(&st["vertical_pct_of_peak_vertical"])),
+        format!("{:.0} N ({:.1} %)", f(&st["ap"]["rms_error"]), f(&st["ap"]["pct_of_peak_to_peak"])),
+        format!("{:.1} N ({:.0} %)", f(&st["ml"]["rms_error"]), f(&st["ml"]["pct_of_peak_to_peak"])),
+        format!("{:.2} cm", f(&st["cop"]["rms_cm"])),
+        format!("{:.0} / {:.0} N", f(&st["peak_vertical_predicted"]), f(&st["peak_vertical_measured"])),
+    ]
+}
+
+/// The validate table's rows whose run starts with `run`, cells without the Markdown bold.
+fn validate_rows(val: &str, run: &str) -> Vec<Vec<String>> {
+    let rows: Vec<Vec<String>> = table_rows(section(val, "## Identification: validate"))
+        .into_iter()
+        .map(|r| r.into_iter().map(|c| c.replace("**", "")).collect())
+        .filter(|r: &Vec<String>| r[0].starts_with(run))
+        .collect();
+    assert_eq!(rows.len(), 2, "validation.md: two rows for {run:?}: {rows:?}");
+    assert!(rows[0][1].starts_with('1') && rows[1][1].starts_with('2'), "{rows:?}");
+    rows
+}
+
+/// The identified rows of validation.md's validate table and the figures its text quotes, against
+/// `validate`'s `validate_summary.json` (default config; ~40 s).
+#[test]
+fn validate_figures_in_the_docs_are_the_commands() {
+    let (_, s) = run(&["validate"], "docs_figures_validate", "validate_summary.json");
+    let val = read("docs/validation.md");
+    let identified = &s["runs"][2];
+    assert_eq!(identified["name"], "identified");
+    let (cal, held) = (&identified["calibration"], &identified["held_out"]);
+    for (row, st) in validate_rows(&val, "identified on stance 1").iter().zip([cal, held]) {
+        assert_eq!(&row[2..7], &identified_cells(st)[..], "validation.md validate table row {row:?}");
+    }
+
+    let text = flat(section(&val, "## Identification: validate"));
+    let id = &s["identified"];
+    let opt = &id["optimiser"];
+    let config = format!(
+        "{} starts × {} generations, {} evaluations",
+        opt["starts"],
+        opt["max_generations"],
+        thousands(id["optimum"]["evaluations"].as_u64().unwrap())
+    );
+    let pct = |st: &Value, key: &str| f(&st[key]["pct_of_peak_to_peak"]);
+    let ev = &s["evidence"];
+    let stance_ev = |k: usize, key: &str| f(&ev["stances"][k][key]);
+    let quoted = [
+        config,
+        format!(
+            "**not met** ({:.1} %, {:.1} %, {:.2} cm)",
+            f(&held["vertical_pct_of_peak_vertical"]),
+            pct(held, "ap"),
+            f(&held["cop"]["rms_cm"])
+        ),
+        format!("reaches AP {:.1} % and COP {:.1} cm on the stance it was fitted on", pct(cal, "ap"), f(&cal["cop"]["rms_cm"])),
+        format!("The two stances' kinematics disagree by {:.1} mm.", f(&ev["between_stance_offset_mm"])),
+        format!(
+            "Under the same mean load ({:.0} N and {:.0} N while Fy > 500 N) the identified spheres' lowest point sits {:.1} mm below the floor in stance 1 and {:.1} mm in stance 2.",
+            stance_ev(0, "mean_vertical_loaded"),
+            stance_ev(1, "mean_vertical_loaded"),
+            -stance_ev(0, "sole_clearance_mm_loaded"),
+            -stance_ev(1, "sole_clearance_mm_loaded")
+        ),
+        format!(
+            "brings the identified model's stance-2 vertical RMS from {:.0} N to {:.0} N",
+            f(&held["vertical"]["rms_error"]),
+            f(&ev["held_out_vertical_rms_offset_removed"])
+        ),
+        format!("calibration stance the vertical RMS stays at {:.1} %", f(&cal["vertical_pct_of_peak_vertical"])),
+        signed(stance_ev(0, "braking_slip_cm_s"), 1) + " cm/s during Fx < −50 N",
+        format!("is why AP reaches {:.1} % / {:.1} %", pct(cal, "ap"), pct(held, "ap")),
+    ];
+    for q in quoted {
+        assert!(text.contains(&q), "validation.md \"## Identification: validate\": expected {q:?}");
+    }
+}
+
+/// The robust variant's rows and sentence (`--config cli/config/identify-robust.json`; three
+/// model evaluations per candidate, ~80 s).
+#[test]
+fn robust_validate_figures_in_the_docs_are_the_commands() {
+    let (_, s) =
+        run(&["validate", "--config", "cli/config/identify-robust.json"], "docs_figures_validate_robust", "validate_summary.json");
+    let val = read("docs/validation.md");
+    let identified = &s["runs"][2];
+    let (cal, held) = (&identified["calibration"], &identified["held_out"]);
+    for (row, st) in validate_rows(&val, "robust variant (`identify-robust.json`)").iter().zip([cal, held]) {
+        assert_eq!(&row[2..7], &identified_cells(st)[..], "validation.md validate table row {row:?}");
+    }
+    let text = flat(section(&val, "## Identification: validate"));
+    let quoted = format!(
+        "stance 2 vertical RMS {:.0} N ({:.1} %, below the floor-only fit's {:.0} N and OpenSim's {:.0} N), ML {:.0} N, but AP {:.0} %",
+        f(&held["vertical"]["rms_error"]),
+        f(&held["vertical_pct_of_peak_vertical"]),
+        f(&s["runs"][1]["held_out"]["vertical"]["rms_error"]),
+        f(&s["opensim_reference"]["fitted_floor_vertical_rms"]),
+        f(&held["ml"]["rms_error"]),
+        f(&held["ap"]["pct_of_peak_to_peak"])
+    );
+    assert!(text.contains(&quoted), "validation.md \"## Identification: validate\": expected {quoted:?}");
+}
+
+/// 38400 as the docs write it: "38 400".
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
 }

@@ -13,7 +13,7 @@ import pytest
 
 import footcontact_opensim as fo
 from footcontact_opensim import closed_loop, inverse_dynamics
-from footcontact_testlib import KINEMATICS_CSV, read_csv_columns
+from footcontact_testlib import KINEMATICS_CSV, ROOT, read_csv_columns
 
 fo.quiet_opensim()
 FLOOR = -0.00757  # the main job's stance-1 floor; the workflows' own fit is not under test here
@@ -134,11 +134,50 @@ def test_workflow1_inverse_dynamics_short_window(workflow1):
         for j in inverse_dynamics.SAGITTAL:
             col = f"{j}_{side}_moment"
             assert np.all(np.isfinite(predicted[col])) and np.all(np.isfinite(measured[col])), col
-    # Mid right stance: both load sets carry the body weight through the pelvis chain.
+    # Mid right stance: the predicted right load is the plate's, within twice the model's error
+    # measured here (798 N against the plate's 867 N over 0.45-0.55 s, -8 %).
     mot = fo.read_sto(out / "grf_predicted.mot")
-    assert 300 < mot["ground_force_r_vy"].mean() < 1500
+    grf = fo.read_sto(fo.GRF_FILE)
+    plate = grf["ground_force_r_vy"][(grf["time"] >= 0.45 - 1e-9) & (grf["time"] <= 0.55 + 1e-9)].mean()
+    assert abs(mot["ground_force_r_vy"].mean() - plate) < 0.16 * plate, (mot["ground_force_r_vy"].mean(), plate)
     d = summary["id"]["plate-covered window"]["moments_rms_diff_Nm_per_kg"]
     assert all(np.isfinite(v) for v in d.values())
+
+
+def docs_section(heading: str) -> str:
+    """docs/validation.md from `heading` to the next paragraph heading, whitespace collapsed."""
+    text = (ROOT / "docs" / "validation.md").read_text()
+    start = text.index(heading)
+    end = text.find("\n\n**", start + len(heading))
+    return " ".join(text[start : end if end > 0 else None].split())
+
+
+def test_workflow1_figures_in_the_docs_are_the_command(tmp_path):
+    """docs/validation.md's workflow-1 paragraph quotes the default run of
+    footcontact-inverse-dynamics (the floor fitted on right stance 1, the whole trial) at the
+    precision it prints them: each figure is checked against that run's summary."""
+    s = inverse_dynamics.workflow(["--out", str(tmp_path), "--no-plot"])
+    doc = docs_section("**Workflow 1 (inverse dynamics without force plates):**")
+    mm = f"{1000 * s['floor']['floor_height']:.2f}".replace("-", "\u2212")
+    covered = s["id"]["plate-covered window"]
+    moments = covered["moments_rms_diff_Nm_per_kg"]
+    held = s["id"]["right stance 2 (held out)"]["moments_rms_diff_Nm_per_kg"]
+    pelvis = covered["pelvis_residuals"]
+    grf = s["grf"]["plate-covered window"]["r"]
+    a, b = s["plate_covered_window_s"]
+    both = lambda j: f"{moments[j + '_r']:.2f} / {moments[j + '_l']:.2f}"  # noqa: E731
+    residuals = lambda key: " / ".join(f"{pelvis[f'pelvis_t{c}_force'][key]:.0f}" for c in "xyz")  # noqa: E731
+    quoted = [
+        f"the floor fitted on right stance 1 is {mm} mm ({s['floor']['rms_N']:.0f} N vertical RMS there",
+        f"Over the plate-covered window ({a:.4f}\u2013{b:.4f} s)",
+        f"hip {both('hip_flexion')}, knee {both('knee_angle')}, ankle {both('ankle_angle')} (right / left)",
+        f"on the held-out right stance 2 hip {held['hip_flexion_r']:.2f}, knee {held['knee_angle_r']:.2f}, ankle {held['ankle_angle_r']:.2f} (right)",
+        f"the pelvis residual forces grow from {residuals('rms_measured_loads')} N RMS (x / y / z, measured loads) to {residuals('rms_predicted_loads')} N",
+        f"AP RMS {grf['Fx_rms_N']:.0f} N, ML {grf['Fz_rms_N']:.0f} N on the right foot",
+        f"the vertical error ({grf['Fy_rms_N']:.0f} N RMS)",
+    ]
+    for q in quoted:
+        assert q in doc, f"docs/validation.md workflow 1 should say {q!r}; it says:\n{doc}"
 
 
 def test_external_loads_writer_reproduces_the_measured_loads_file(workflow1, tmp_path):

@@ -5,6 +5,7 @@ import io
 import os
 import re
 
+import footcontact_opensim as fo
 from footcontact_testlib import ROOT, fmu_file
 
 
@@ -30,4 +31,8 @@ def test_readme_fmpy_example_runs(fmu_path):
         os.chdir(cwd)
     m = re.search(r"peak vertical GRF: (\d+) N", out.getvalue())
     assert m, out.getvalue()
-    assert 100 < int(m.group(1)) < 20000
+    # The right plate's peak over the same 0.2-2.25 s, within twice the deviation measured with
+    # the example's floor (1112 N against 942 N, +18 %).
+    grf = fo.read_sto(fo.GRF_FILE)
+    plate = grf["ground_force_r_vy"][(grf["time"] >= 0.2 - 1e-9) & (grf["time"] <= 2.25 + 1e-9)].max()
+    assert abs(int(m.group(1)) - plate) < 0.36 * plate, (m.group(1), plate)
