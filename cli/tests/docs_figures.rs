@@ -172,6 +172,44 @@ fn walk_figures_in_the_docs_are_the_commands() {
     );
     assert!(flat(&val).contains(&note), "validation.md: expected {note:?}");
 
+    // OpenSim's own contact on the same data: the data README's figures, as walk reports them
+    // and as the README and the validate table quote them.
+    let r = &s["opensim_reference"];
+    let data = flat(&read("data/walking-overground/README.md"));
+    let offset_mm = signed(1000.0 * f(&r["fitted_floor_offset"]), 1);
+    let source = format!(
+        "predicts {:.0} N peak (vertical RMS error {:.0} N over the stances); with one fitted floor offset of {offset_mm} mm, {:.0} N peak and {:.0} N RMS ({:.1} % of peak), AP RMS {:.0} N, ML RMS {:.0} N.",
+        f(&r["plate_height_peak_vertical"]),
+        f(&r["plate_height_vertical_rms"]),
+        f(&r["fitted_floor_peak_vertical"]),
+        f(&r["fitted_floor_vertical_rms"]),
+        f(&r["fitted_floor_vertical_pct_of_peak"]),
+        f(&r["fitted_floor_ap_rms"]),
+        f(&r["fitted_floor_ml_rms"])
+    );
+    assert!(data.contains(&source), "data/walking-overground/README.md: expected {source:?}");
+    let in_readme = format!(
+        "{:.0} N vertical RMS at plate height, {:.0} N with a floor of {offset_mm} mm",
+        f(&r["plate_height_vertical_rms"]),
+        f(&r["fitted_floor_vertical_rms"])
+    );
+    assert!(flat(&readme).contains(&in_readme), "README: expected {in_readme:?}");
+    let opensim_row: Vec<_> = rows.iter().filter(|r| r[0].starts_with("OpenSim SmoothSphereHalfSpaceForce")).collect();
+    assert_eq!(opensim_row.len(), 1, "{rows:?}");
+    let expected = [
+        format!(
+            "{:.0} N at plate height; {:.0} N ({:.1} %) with floor {offset_mm} mm",
+            f(&r["plate_height_vertical_rms"]),
+            f(&r["fitted_floor_vertical_rms"]),
+            f(&r["fitted_floor_vertical_pct_of_peak"])
+        ),
+        format!("{:.0} N", f(&r["fitted_floor_ap_rms"])),
+        format!("{:.0} N", f(&r["fitted_floor_ml_rms"])),
+        String::new(),
+        format!("{:.0} / {:.0} N", f(&r["plate_height_peak_vertical"]), f(&r["fitted_floor_peak_vertical"])),
+    ];
+    assert_eq!(&opensim_row[0][2..7], &expected[..], "validation.md validate table, OpenSim row");
+
     // The guide quotes the fitted floor too.
     assert!(read("docs/guide.md").contains(&format!("{floor_mm} mm (the main job's stance-1 fit)")));
 }
