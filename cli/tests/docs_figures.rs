@@ -322,7 +322,8 @@ fn validate_figures_in_the_docs_are_the_commands() {
             f(&held["cop"]["rms_cm"])
         ),
         format!("reaches AP {:.1} % and COP {:.1} cm on the stance it was fitted on", pct(cal, "ap"), f(&cal["cop"]["rms_cm"])),
-        format!("The two stances' kinematics disagree by {:.1} mm.", f(&ev["between_stance_offset_mm"])),
+        // The offset is stance 2 minus stance 1 (negative: deeper); the docs give its size.
+        format!("The two stances' kinematics disagree by {:.1} mm.", f(&ev["between_stance_offset_mm"]).abs()),
         format!(
             "Under the same mean load ({:.0} N and {:.0} N while Fy > 500 N) the identified spheres' lowest point sits {:.1} mm below the floor in stance 1 and {:.1} mm in stance 2.",
             stance_ev(0, "mean_vertical_loaded"),
