@@ -305,13 +305,14 @@ def test_workflow2_closed_loop_short_window(fmu_path, tmp_path):
     for run in summary["runs"]:
         assert run["status"] == "stable", run
         assert run["simulated_s"] == pytest.approx(0.03, abs=1e-9)
-        assert run["pelvis_track_error_max_m"] < 0.01
+        assert run["pelvis_track_error_max_m"] < 1e-3  # measured 0.30 mm (FMU), 0.28 mm (OpenSim's contact)
     for name in ("closed_loop_implicit_1ms.csv", "opensim_contact.csv"):
         rows = np.genfromtxt(tmp_path / name, delimiter=",", skip_header=1)
         assert len(rows) == 30 and np.all(np.isfinite(rows)), name
         fy = rows[:, 2]
-        assert np.all(fy >= 0) and np.all(fy < 3 * body_weight), name
-        assert fy.mean() > 300, name  # the right foot carries load in mid-stance
+        # Measured: 667-844 N (FMU), 638-880 N (OpenSim's contact), means 728 / 737 N.
+        assert np.all(fy >= 0) and np.all(fy < 1.5 * body_weight), name
+        assert fy.mean() > 0.5 * body_weight, name  # the right foot carries load in mid-stance
         shear = np.hypot(rows[:, 1], rows[:, 3])
         assert np.all(shear <= 0.8 * fy + 0.5 * 2.0 * fy + 1.0), name  # Coulomb + viscous (< 2 m/s slip)
 
@@ -331,7 +332,7 @@ def test_workflow2_plain_master_with_the_mobility_coupling(fmu_path, tmp_path):
     for coupling, ms in [("mobility", 2), ("mobility", 5), ("linear", 2)]:
         run = runs[(coupling, ms)]
         assert run["status"] == "stable", run
-        assert run["pelvis_track_error_max_m"] < 0.01
+        assert run["pelvis_track_error_max_m"] < 1e-3  # measured 0.37-0.41 mm
         rows = np.genfromtxt(tmp_path / f"closed_loop_{coupling}_{ms}ms.csv", delimiter=",", skip_header=1)
         assert rows.shape == reference.shape and np.all(np.isfinite(rows))
         # Both as means over the coarse steps (the held force is constant over each).
