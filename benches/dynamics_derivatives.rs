@@ -116,7 +116,7 @@ fn fmu_at_point(trial: &Trial, formulation: i32) -> (Fmi2Component, Vec<u32>) {
     let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
     assert!(!c.is_null());
-    let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::Ok);
+    let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::OK);
     for (r, v) in [(vr("mode"), 2), (vr("dynamics.formulation"), formulation), (vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)] {
         ok(fmi2::fmi2SetInteger(c, &r, 1, &v));
     }
@@ -168,14 +168,14 @@ fn directional(c: &mut Criterion) {
         c.bench_function(&format!("{name}, FMU: fmi2SetReal(15) + one fmi2GetDirectionalDerivative (12 outputs) at a new point"), |b| {
             b.iter(|| {
                 new_point(&mut values);
-                assert_eq!(fmi2::fmi2GetDirectionalDerivative(fmu, outputs.as_ptr(), 12, &inputs[1], 1, &1.0, jacobian.as_mut_ptr()), Fmi2Status::Ok);
+                assert_eq!(fmi2::fmi2GetDirectionalDerivative(fmu, outputs.as_ptr(), 12, &inputs[1], 1, &1.0, jacobian.as_mut_ptr()), Fmi2Status::OK);
             })
         });
         c.bench_function(&format!("{name}, FMU: fmi2SetReal(15) + 12 x 15 Jacobian (15 fmi2GetDirectionalDerivative) at a new point"), |b| {
             b.iter(|| {
                 new_point(&mut values);
                 for (j, column) in jacobian.chunks_mut(12).enumerate() {
-                    assert_eq!(fmi2::fmi2GetDirectionalDerivative(fmu, outputs.as_ptr(), 12, &inputs[j], 1, &1.0, column.as_mut_ptr()), Fmi2Status::Ok);
+                    assert_eq!(fmi2::fmi2GetDirectionalDerivative(fmu, outputs.as_ptr(), 12, &inputs[j], 1, &1.0, column.as_mut_ptr()), Fmi2Status::OK);
                 }
             })
         });
@@ -191,7 +191,7 @@ fn directional(c: &mut Criterion) {
         c.bench_function(&format!("{name}, FMU: fmi2SetReal(15) + fmi2DoStep (0.5 ms) + fmi2GetReal(12)"), |b| {
             b.iter(|| {
                 fmi2::fmi2SetReal(fmu, inputs.as_ptr(), 15, values.as_ptr());
-                assert_eq!(fmi2::fmi2DoStep(fmu, t, 0.0005, 1), Fmi2Status::Ok);
+                assert_eq!(fmi2::fmi2DoStep(fmu, t, 0.0005, 1), Fmi2Status::OK);
                 t += 0.0005;
                 fmi2::fmi2GetReal(fmu, outputs.as_ptr(), 12, jacobian.as_mut_ptr());
             })
