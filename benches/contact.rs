@@ -81,7 +81,7 @@ fn instantiate() -> Fmi2Component {
         step_finished: None,
         component_environment: std::ptr::null_mut(),
     };
-    let guid = std::ffi::CString::new(fmi2::GUID).unwrap();
+    let guid = std::ffi::CString::new(fmi2::guid(model_description::Fmu::Contact)).unwrap();
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
     assert!(!c.is_null());
     c

@@ -4,7 +4,7 @@
 //! configuration, wall time (median of 21 runs), real-time factor, internal steps and the
 //! convergence figure: the RMS change of the vertical GRF over the stance when the internal
 //! step is halved, in % of its peak (the check asks < 0.5 %). Then the same stance through the
-//! FMU's fmi2 functions in `mode = dynamics` (set the 15 driving inputs, fmi2DoStep, get 12
+//! FootDynamics fmi2 functions (set the 15 driving inputs, fmi2DoStep, get 12
 //! outputs per communication step). `cargo bench --bench dynamics`.
 use std::collections::HashMap;
 use std::hint::black_box;
@@ -161,17 +161,17 @@ fn vr(name: &str) -> u32 {
     model_description::value_reference(name).expect("variable")
 }
 
-/// One stance through the fmi2 functions in `mode = dynamics` with the paper's model (as the
+/// One stance through the fmi2 functions of a FootDynamics instance with the paper's model (as the
 /// README's FMU example), communication every `stride` samples, `dynamics.max_step` and
 /// `dynamics.tolerance` = `integration`. Returns the peak vertical GRF, the wall time of the
 /// stepping loop alone and the internal steps.
 fn fmu_stance(trial: &Trial, stride: usize, integration: (f64, f64)) -> (f64, f64, i32) {
     let callbacks = Fmi2CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
-    let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
+    let guid = std::ffi::CString::new(fmi2::guid(model_description::Fmu::Dynamics)).expect("guid");
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
     assert!(!c.is_null());
     let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::Ok);
-    let integers = [(vr("mode"), 2), (vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)];
+    let integers = [(vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)];
     for (r, v) in integers {
         ok(fmi2::fmi2SetInteger(c, &r, 1, &v));
     }

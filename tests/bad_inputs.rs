@@ -7,7 +7,7 @@ mod common;
 use common::oracle::{null_values, Function};
 use common::*;
 use fmi2_host::{host_logger, Fmi2CallbackFunctions, Instance, FMI2_CO_SIMULATION, FMI2_MODEL_EXCHANGE};
-use model_description::{variables, Causality, Variability};
+use model_description::{variables, variables_of, Causality, Variability};
 
 /// An instance stepping, at t = 0.2 + 0.001 after one step, with the mid-stance sample set.
 fn stepping(lib: &std::sync::Arc<fmi2_host::FmuLibrary>, name: &str) -> Instance {
@@ -28,9 +28,9 @@ fn set_mid_stance(inst: &Instance) {
     assert_eq!(inst.set_real(&input_vrs(), &trial()[700].1), OK, "{}", inst.log_text());
 }
 
-/// Every Real output of the table.
+/// Every Real output of FootContact.
 fn real_outputs() -> Vec<u32> {
-    variables()
+    variables_of(Fmu::Contact)
         .iter()
         .filter(|v| v.causality == Causality::Output && v.var_type == model_description::VariableType::Real)
         .map(|v| v.value_reference)
@@ -198,6 +198,50 @@ fn unknown_value_references_are_refused_by_every_get_and_set() {
     steps_on(&inst, "unknown vr");
 }
 
+/// The other FMU's variables share the binary's table but not the instance's interface: each
+/// get and set of one is refused, naming it and the FMU, and changes nothing.
+#[test]
+fn the_other_fmus_value_references_are_refused_by_every_get_and_set() {
+    let (contact, dynamics) = (library(), library_of(Fmu::Dynamics));
+    let foot_contact = stepping(&contact, "FootContact");
+    let foot_dynamics = instantiate_fmu(&dynamics, Fmu::Dynamics, "FootDynamics");
+    assert_eq!(foot_dynamics.setup_experiment(None, 0.0, None), OK);
+    assert_eq!(foot_dynamics.enter_initialization_mode(), OK);
+    assert_eq!(foot_dynamics.exit_initialization_mode(), OK, "{}", foot_dynamics.log_text());
+    assert_eq!(foot_dynamics.do_step(0.0, 0.001, true), OK, "{}", foot_dynamics.log_text());
+    let cases = [
+        (&foot_contact, ["knee.position.x", "mtp.angle", "dynamics.formulation", "chain.mtp_axis.x"], "FootContact"),
+        (&foot_dynamics, ["hindfoot.position.x", "toes.angular_velocity.z", "coupling.mobility[1,1]", "cosimulation.max_substep"], "FootDynamics"),
+    ];
+    for (inst, names, fmu) in cases {
+        for name in names {
+            let v = [vr(name)];
+            let shown = format!("value reference {} ({name}) is not a variable of {fmu}", v[0]);
+            let statuses = [
+                ("fmi2GetReal", inst.get_real(&v).0),
+                ("fmi2GetInteger", inst.get_integer(&v).0),
+                ("fmi2SetReal", inst.set_real(&v, &[0.5])),
+                ("fmi2SetInteger", inst.set_integer(&v, &[1])),
+                ("fmi2SetRealInputDerivatives", inst.set_real_input_derivatives(&v, &[1], &[1.0])),
+                ("fmi2GetRealOutputDerivatives", inst.get_real_output_derivatives(&v, &[1]).0),
+                ("fmi2GetDirectionalDerivative", inst.get_directional_derivative(&v, &v, &[1.0]).0),
+            ];
+            for (function, status) in statuses {
+                assert_eq!(status, ERROR, "{fmu}: {function}({name})");
+            }
+            let logs = inst.logs();
+            assert_eq!(logs.iter().filter(|r| r.status == ERROR && r.message.contains(&shown)).count(), statuses.len(), "{shown}: {logs:?}");
+            inst.clear_logs();
+        }
+        // A batch with one such value reference sets none of the others.
+        let floor = [vr("floor.height")];
+        let before = inst.get_real(&floor).1[0];
+        assert_eq!(inst.set_real(&[floor[0], vr(names[0])], &[before + 0.01, 0.0]), ERROR);
+        assert_eq!(inst.get_real(&floor), (OK, vec![before]), "{fmu}");
+    }
+    steps_on(&foot_contact, "the other FMU's value references");
+}
+
 #[test]
 fn null_arrays_with_a_length_are_refused() {
     let lib = library();
@@ -252,7 +296,7 @@ fn lib_arc(inst: &Instance) -> std::sync::Arc<fmi2_host::FmuLibrary> {
 fn fixed_parameters_are_refused_after_initialization() {
     let lib = library();
     let inst = stepping(&lib, "fixed");
-    let fixed: Vec<_> = variables().iter().filter(|v| v.causality == Causality::Parameter && v.variability == Variability::Fixed).collect();
+    let fixed: Vec<_> = variables_of(Fmu::Contact).iter().filter(|v| v.causality == Causality::Parameter && v.variability == Variability::Fixed).collect();
     assert!(fixed.len() >= 6 + model_description::MAX_SPHERES, "{}", fixed.len());
     for v in fixed {
         let r = [v.value_reference];
@@ -412,6 +456,10 @@ fn bad_instantiate_arguments_give_null_and_no_crash() {
     for expected in ["instanceName is NULL", "does not match this binary's GUID", "fmuType = 0", "fmuType = 7"] {
         assert!(messages.iter().any(|m| m.contains(expected)), "{expected}: {messages:?}");
     }
+    // The wrong GUID's message names it and the GUIDs of both FMUs the binary serves.
+    let [contact, dynamics] = Fmu::ALL.map(model_description::guid);
+    let wrong = wrong_guid.to_str().unwrap();
+    assert!(messages.iter().any(|m| m.contains(wrong) && m.contains(&contact) && m.contains(&dynamics)), "{messages:?}");
 }
 
 #[test]

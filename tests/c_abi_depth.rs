@@ -133,7 +133,7 @@ fn reset_returns_every_parameter_and_input_to_its_start_value() {
     assert_eq!(inst.do_step(0.0, 0.001, true), ERROR, "back in the instantiated state");
     assert_eq!(inst.setup_experiment(None, trial()[0].0, None), OK);
     assert_eq!(inst.enter_initialization_mode(), OK);
-    for v in model_description::variables().iter().filter(|v| v.causality != Causality::Output) {
+    for v in model_description::variables_of(Fmu::Contact).iter().filter(|v| v.causality != Causality::Output) {
         let vr = [v.value_reference];
         match (v.var_type.access(), v.start.clone().expect("start")) {
             (VariableType::Real, Start::Real(x)) => assert_eq!(inst.get_real(&vr), (OK, vec![x]), "{}", v.name),

@@ -46,7 +46,7 @@ fn parameters(foot: FootType) -> Value {
     p.insert("mtp.neutral_angle".into(), json!(mtp.neutral_angle));
     json!({
         "description": format!(
-            "Foot-model paper (Moreira, Silva & Flores 2010), {} foot: its nine spheres, Hunt-Crossley K = {:.1e} N/m^1.5 x {}, Coulomb friction, MTP spring-damper. Set floor.height and mode yourself (the paper's application: mode = dynamics).",
+            "Foot-model paper (Moreira, Silva & Flores 2010), {} foot: its nine spheres, Hunt-Crossley K = {:.1e} N/m^1.5 x {}, Coulomb friction, MTP spring-damper. Set floor.height yourself; the paper's application is FootDynamics.fmu (FootContact.fmu takes the spheres and contact laws).",
             foot.name(),
             PAPER_STIFFNESS,
             foot.stiffness_factor()

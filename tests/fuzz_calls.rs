@@ -20,7 +20,7 @@ use std::sync::Arc;
 use common::oracle::{check, Call, Damage, Function, Model, Slots, DO_STEP_STATUS, LAST_SUCCESSFUL_TIME, PENDING_STATUS, SLOTS, TERMINATED};
 use common::*;
 use fmi2_host::{FmuLibrary, Instance};
-use model_description::{variables, Causality, VariableType, LOG_CATEGORIES};
+use model_description::{variables, variables_of, Causality, VariableType, LOG_CATEGORIES};
 use proptest::prelude::RngExt;
 use proptest::test_runner::{RngAlgorithm, TestRng};
 
@@ -49,12 +49,12 @@ struct Pool {
 impl Pool {
     fn new() -> Pool {
         let of = |f: &dyn Fn(&model_description::Variable) -> bool| -> Vec<u32> {
-            variables().iter().filter(|v| f(v)).map(|v| v.value_reference).collect()
+            variables_of(Fmu::Contact).iter().filter(|v| f(v)).map(|v| v.value_reference).collect()
         };
         let n = variables().len() as u32;
         Pool {
-            // The contact mode's 26 (the dynamics mode's inputs are not driven here).
-            inputs: of(&|v| v.causality == Causality::Input && !matches!(v.key, model_description::Key::Dynamics(_))),
+            // FootContact's 26 (the fuzzed instance is a FootContact one).
+            inputs: of(&|v| v.causality == Causality::Input),
             outputs_real: of(&|v| v.causality == Causality::Output && v.var_type == VariableType::Real),
             outputs_other: of(&|v| v.causality == Causality::Output && v.var_type != VariableType::Real),
             // Tunable parameters whose only constraint is their range.
@@ -74,6 +74,7 @@ impl Pool {
         match (access, roll) {
             (_, 0..=2) => pick(rng, &self.unknown),
             (_, 3..=6) => {
+                // Any variable of the table: FootDynamics' are refused as not FootContact's.
                 let vr = rng.random_range(0..variables().len() as u32);
                 let v = &variables()[vr as usize];
                 let free = v.causality != Causality::Parameter

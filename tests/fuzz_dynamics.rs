@@ -12,7 +12,7 @@
 //! `FOOTCONTACT_FUZZ_INSTANCES=400 FOOTCONTACT_FUZZ_SEED=2 cargo test --release --test fuzz_dynamics`
 //! a longer one. A failure names the seed, the instance and the call.
 use footcontact::engine::{saved_state, Engine};
-use model_description::{value_reference, variables, Causality, Key, VariableType};
+use model_description::{value_reference, variables, Causality, Fmu, Key, VariableType};
 use proptest::prelude::RngExt;
 use proptest::test_runner::{RngAlgorithm, TestRng};
 
@@ -113,8 +113,8 @@ fn random_masters_of_the_dynamics_mode() {
         let preset = ["foot-model-paper-9", "opensim-moco-6"][rng.random_range(0..2)];
         let mut k = rng.random_range(100..3000usize);
         let setup = format!("formulation {formulation}, friction law {friction}, {preset}, from sample {k}");
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode"), vr("dynamics.formulation"), vr("contact.friction_law")], &[2, formulation, friction]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_integers(&[vr("dynamics.formulation"), vr("contact.friction_law")], &[formulation, friction]).unwrap();
         e.set_strings(&[vr("spheres.preset")], &[preset]).unwrap();
         let floor = if preset == "foot-model-paper-9" { 0.035 } else { -0.0075 };
         e.set_reals(&[vr("floor.height")], &[floor]).unwrap();

@@ -1,8 +1,8 @@
 //! The FMU's outputs on the bundled trial, bit for bit, against `tests/golden/outputs.tsv`: a
 //! refactoring that is meant to change nothing must leave every output of every sample as it
-//! was. Five set-ups through the C ABI of the packaged binary: the contact mode with its
+//! was. Five set-ups through the C ABI of the packaged binaries: FootContact.fmu with its
 //! defaults, with elastic-anchor friction and a fitted floor, with OpenSim's smooth law pair,
-//! with the host's mobility coupling, and the forward-dynamics mode driven by the shank.
+//! with the host's mobility coupling, and FootDynamics.fmu driven by the shank.
 //!
 //! The file holds one FNV-1a hash per set-up and output (of the output's f64 bits over all
 //! samples). When a change is meant to alter the outputs, rewrite it with
@@ -14,21 +14,23 @@ mod common;
 use std::collections::BTreeMap;
 
 use common::*;
-use model_description::{variables, Causality, Key, VariableType};
+use model_description::{variables_of, Causality, VariableType};
 
 const GOLDEN: &str = "tests/golden/outputs.tsv";
 
 struct SetUp {
+    fmu: Fmu,
     name: &'static str,
     integers: &'static [(&'static str, i32)],
     reals: &'static [(&'static str, f64)],
 }
 
 const SET_UPS: [SetUp; 5] = [
-    SetUp { name: "contact-defaults", integers: &[], reals: &[] },
-    SetUp { name: "contact-anchors", integers: &[("contact.friction_law", 4)], reals: &[("floor.height", -0.0076)] },
-    SetUp { name: "contact-smooth", integers: &[("contact.normal_law", 4), ("contact.friction_law", 5)], reals: &[("floor.height", -0.0076)] },
+    SetUp { fmu: Fmu::Contact, name: "contact-defaults", integers: &[], reals: &[] },
+    SetUp { fmu: Fmu::Contact, name: "contact-anchors", integers: &[("contact.friction_law", 4)], reals: &[("floor.height", -0.0076)] },
+    SetUp { fmu: Fmu::Contact, name: "contact-smooth", integers: &[("contact.normal_law", 4), ("contact.friction_law", 5)], reals: &[("floor.height", -0.0076)] },
     SetUp {
+        fmu: Fmu::Contact,
         name: "contact-mobility",
         integers: &[],
         // A foot's interface mobility: ~1.2 kg hindfoot, ~0.3 kg toes, rotational terms of a few
@@ -50,7 +52,7 @@ const SET_UPS: [SetUp; 5] = [
             ("coupling.mobility[12,12]", 800.0),
         ],
     },
-    SetUp { name: "dynamics", integers: &[("mode", 2)], reals: &[] },
+    SetUp { fmu: Fmu::Dynamics, name: "dynamics", integers: &[], reals: &[] },
 ];
 
 /// The shank file's columns for the dynamics mode's 15 inputs, in the table's input order.
@@ -78,26 +80,25 @@ fn fnv1a(values: &[f64]) -> u64 {
 
 /// Every output's series over the set-up's trial, by output name (integer outputs as f64).
 fn run(set_up: &SetUp) -> BTreeMap<String, Vec<f64>> {
-    let lib = library();
-    let inst = instantiate(&lib, set_up.name);
+    let lib = library_of(set_up.fmu);
+    let inst = instantiate_fmu(&lib, set_up.fmu, set_up.name);
     for (name, value) in set_up.integers {
         assert_eq!(inst.set_integer(&[vr(name)], &[*value]), OK, "{name}: {}", inst.log_text());
     }
     for (name, value) in set_up.reals {
         assert_eq!(inst.set_real(&[vr(name)], &[*value]), OK, "{name}: {}", inst.log_text());
     }
-    let dynamics = set_up.integers.iter().any(|(n, v)| *n == "mode" && *v == 2);
+    let dynamics = set_up.fmu == Fmu::Dynamics;
     let samples: Vec<(f64, Vec<f64>)> = if dynamics { shank_trial() } else { trial().iter().map(|(t, x)| (*t, x.to_vec())).collect() };
     let input_names: Vec<String> = if dynamics {
-        variables().iter().filter(|v| v.causality == Causality::Input && matches!(v.key, Key::Dynamics(_))).map(|v| v.name.clone()).collect()
+        variables_of(set_up.fmu).iter().filter(|v| v.causality == Causality::Input).map(|v| v.name.clone()).collect()
     } else {
         input_names()
     };
     assert_eq!(input_names.len(), samples[0].1.len(), "{} inputs", set_up.name);
     let inputs = vrs(&input_names.iter().map(String::as_str).collect::<Vec<_>>());
-    // The contact mode's outputs do not include the dynamics mode's own (knee load, MTP).
-    let outputs: Vec<&model_description::Variable> =
-        variables().iter().filter(|v| v.causality == Causality::Output && (dynamics || !matches!(v.key, Key::Dynamics(_)))).collect();
+    // Every output of the FMU (FootContact's do not include FootDynamics' knee load and MTP).
+    let outputs: Vec<&model_description::Variable> = variables_of(set_up.fmu).iter().copied().filter(|v| v.causality == Causality::Output).collect();
 
     assert_eq!(inst.set_real(&inputs, &samples[0].1), OK, "{}", inst.log_text());
     assert_eq!(inst.setup_experiment(None, samples[0].0, None), OK);

@@ -170,14 +170,18 @@ fn the_windows_binary_matches_the_linux_one_and_their_states_cross_over() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The FMU carries both binaries; the DLL exports exactly the 34 FMI 2.0 functions and needs
-/// only Windows' own DLLs and msvcrt.dll (read from its PE tables here, on Linux; the same
-/// checks run on Windows in tests/c_abi.rs).
+/// Each FMU carries both binaries (the same ones, under its model identifier); the DLL exports
+/// exactly the 34 FMI 2.0 functions and needs only Windows' own DLLs and msvcrt.dll (read from
+/// its PE tables here, on Linux; the same checks run on Windows in tests/c_abi.rs).
 #[test]
 #[cfg(unix)]
 fn the_fmu_carries_a_windows_dll_that_exports_the_34_functions_and_needs_only_system_dlls() {
     let windows = fmu_build::PLATFORMS.iter().find(|p| p.rust_target == Some(fmu_build::WINDOWS_TARGET)).unwrap();
-    let dll = unpacked_fmu().join(windows.fmu_entry);
+    let dll = unpacked_fmu().join(windows.fmu_entry(Fmu::Contact));
+    let dynamics_dll = unpacked(Fmu::Dynamics).join(windows.fmu_entry(Fmu::Dynamics));
+    assert_eq!(std::fs::read(&dll).unwrap(), std::fs::read(&dynamics_dll).unwrap(), "one DLL serves both FMUs");
+    let linux = |fmu: Fmu| std::fs::read(so_path_of(fmu)).unwrap();
+    assert!(linux(Fmu::Contact) == linux(Fmu::Dynamics), "one .so serves both FMUs");
     let mut exported = fmi2_host::exported_symbols(&dll).unwrap();
     let mut expected: Vec<String> = fmi2_host::FMI2_CS_FUNCTIONS.iter().map(|s| s.to_string()).collect();
     exported.sort();

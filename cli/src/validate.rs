@@ -285,9 +285,7 @@ mod tests {
     /// on the held-out stance 2, through the real FMU and its parameter file.
     #[test]
     fn identification_beats_the_default_on_the_held_out_stance() {
-        let root = crate::workspace_root();
-        let fmu = fmu_build::fmu_path(&root);
-        let fmu = if fmu.is_file() { fmu } else { fmu_build::build_fmu(&root).expect("building the FMU") };
+        let fmu = crate::walk::built_contact_fmu();
         let out = std::env::temp_dir().join(format!("footcontact_cli_validate_{}", std::process::id()));
         let overrides = Overrides { stances: None, starts: Some(2), generations: Some(120), seed: None };
         let s = run(&ValidateOptions { config: identify::default_config_path(), overrides, out: out.clone(), fmu: Some(fmu) }).unwrap();

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use fmi2_host::{self as host, status, FmuLibrary, Instance};
+use model_description::Fmu;
 use serde::Serialize;
 
 use crate::outputs::{self, csv_writer, num, real_outputs, write_row, Prediction, REAL_OUTPUT_COUNT};
@@ -65,19 +66,19 @@ pub struct FmuRunner {
 }
 
 impl FmuRunner {
-    /// Unpacks `fmu` into `unpack_dir` and loads its library. The FMU's GUID must be the one
-    /// of this build's variable table (the value references come from that table).
+    /// Unpacks `fmu` (FootContact.fmu) into `unpack_dir` and loads its library. The FMU's GUID
+    /// must be FootContact's of this build's variable table (the value references come from it).
     pub fn open(fmu: &Path, unpack_dir: &Path) -> Result<FmuRunner, String> {
         let dir = host::unpack_fmu(fmu, unpack_dir)?;
         let guid = xml_guid(&dir)?;
-        let table_guid = model_description::guid();
+        let table_guid = model_description::guid(Fmu::Contact);
         if guid != table_guid {
             return Err(format!(
-                "{} has GUID {guid}, but this CLI was built against the variable table with GUID {table_guid}: rebuild the FMU",
+                "{} has GUID {guid}, but this CLI was built against the variable table whose FootContact.fmu has GUID {table_guid}: rebuild the FMU",
                 fmu.display()
             ));
         }
-        let lib = Arc::new(FmuLibrary::load_unpacked(&dir, model_description::MODEL_IDENTIFIER)?);
+        let lib = Arc::new(FmuLibrary::load_unpacked(&dir, Fmu::Contact.model_identifier())?);
         let resource_uri = host::resource_uri(&dir);
         Ok(FmuRunner {
             lib,
@@ -410,14 +411,27 @@ pub fn max_abs_diff(a: &Prediction, b: &Prediction) -> f64 {
     m
 }
 
-/// The FMU to use: the one given, or the one `fmu_build` builds.
+/// The FMU to use: the one given, or FootContact.fmu as `fmu_build` builds it.
 pub fn fmu_or_build(fmu: &Option<PathBuf>) -> Result<PathBuf, String> {
     match fmu {
         Some(p) => Ok(p.clone()),
         None => {
-            println!("building the FMU (fmu_build::build_fmu) ...");
-            fmu_build::build_fmu(&crate::workspace_root())
+            println!("building the FMUs (fmu_build::build_fmu) ...");
+            let root = crate::workspace_root();
+            fmu_build::build_fmu(&root)?;
+            Ok(fmu_build::fmu_path(&root, Fmu::Contact))
         }
+    }
+}
+
+/// FootContact.fmu under the target directory, built by `fmu_build` if it is not there yet.
+#[cfg(test)]
+pub fn built_contact_fmu() -> PathBuf {
+    let fmu = fmu_build::fmu_path(&crate::workspace_root(), Fmu::Contact);
+    if fmu.is_file() {
+        fmu
+    } else {
+        fmu_or_build(&None).expect("building the FMU")
     }
 }
 
@@ -623,9 +637,7 @@ mod tests {
     /// The whole job through the real FMU (built by fmu_build if it is not there yet).
     #[test]
     fn walk_runs_end_to_end_through_the_fmu() {
-        let root = crate::workspace_root();
-        let fmu = fmu_build::fmu_path(&root);
-        let fmu = if fmu.is_file() { fmu } else { fmu_build::build_fmu(&root).expect("building the FMU") };
+        let fmu = built_contact_fmu();
         let out = std::env::temp_dir().join(format!("footcontact_cli_walk_{}", std::process::id()));
         let s = run(&WalkOptions { out: out.clone(), fmu: Some(fmu) }).unwrap();
         for f in ["walk_plate_height.csv", "walk_fitted_floor.csv", "grf.svg", "summary.json"] {

@@ -1,5 +1,5 @@
-//! `fmu_build`: compiles the FootContact cdylib and writes `target/fmu/FootContact.fmu`
-//! (or `$CARGO_TARGET_DIR/fmu/FootContact.fmu`); prints the path of the FMU.
+//! `fmu_build`: compiles the FootContact cdylib and writes `target/fmu/FootContact.fmu` and
+//! `target/fmu/FootDynamics.fmu` (or under `$CARGO_TARGET_DIR/fmu/`); prints their paths.
 //!
 //! `fmu_build reference [PATH]` writes the Markdown variable reference instead (default
 //! `docs/reference.md` of the workspace; the same renderer as the FMU's
@@ -16,8 +16,8 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
         [] => fmu_build::build_fmu(&workspace_root),
-        ["reference"] => write_reference(&workspace_root.join(reference::REFERENCE_PATH)),
-        ["reference", path] => write_reference(Path::new(path)),
+        ["reference"] => write_reference(&workspace_root.join(reference::REFERENCE_PATH)).map(|p| vec![p]),
+        ["reference", path] => write_reference(Path::new(path)).map(|p| vec![p]),
         _ => Err(format!(
             "unknown arguments {args:?}; usage: fmu_build (builds the FMU) | fmu_build reference [PATH] \
              (writes the variable reference, default {})",
@@ -25,8 +25,10 @@ fn main() -> ExitCode {
         )),
     };
     match result {
-        Ok(path) => {
-            println!("{}", path.display());
+        Ok(paths) => {
+            for path in paths {
+                println!("{}", path.display());
+            }
             ExitCode::SUCCESS
         }
         Err(message) => {

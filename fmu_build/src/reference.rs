@@ -1,15 +1,15 @@
 //! The variable reference, rendered from the variable table in two formats: HTML for the tables
-//! of the FMU's `documentation/index.html` ([`crate::documentation`]) and Markdown for
-//! `docs/reference.md` ([`markdown`], written by `cargo run --release -p fmu_build -- reference`).
+//! of each FMU's `documentation/index.html` ([`crate::documentation`]: that FMU's variables) and
+//! Markdown for `docs/reference.md` ([`markdown`], written by `cargo run --release -p fmu_build --
+//! reference`: every variable, with the FMU(s) that declare it).
 //! One set of functions computes every cell (type, start, unit, range, description); only the
 //! markup differs between the formats.
 
 use std::fmt::Write as _;
 
 use model_description::{
-    enumerations, guid, variables, Causality, Enumeration, Start, Variable, VariableType, CO_SIMULATION,
-    DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, FMI_VERSION, LOG_CATEGORIES, MAX_SPHERES,
-    MODEL_IDENTIFIER,
+    enumerations, enumerations_of, guid, variables, variables_of, Causality, Enumeration, Fmu, Fmus, Start, Variable, VariableType,
+    CO_SIMULATION, DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, FMI_VERSION, LOG_CATEGORIES, MAX_SPHERES,
 };
 
 /// The command that writes `docs/reference.md` (named by the check that it is current).
@@ -197,8 +197,25 @@ fn unit_text(v: &Variable, format: Format) -> String {
     }
 }
 
-/// The cells of one variable's row.
-fn variable_row(v: &Variable, with_variability: bool, format: Format) -> Vec<String> {
+/// The FMU(s) that declare a variable, for the reference's FMU column.
+fn fmus_text(v: &Variable) -> String {
+    match v.fmus {
+        Fmus::Both => "both".into(),
+        Fmus::Contact => Fmu::Contact.model_identifier().into(),
+        Fmus::Dynamics => Fmu::Dynamics.model_identifier().into(),
+    }
+}
+
+/// The variables of FMU `fmu` (None: of the whole table, i.e. both FMUs).
+fn scope(fmu: Option<Fmu>) -> Vec<&'static Variable> {
+    match fmu {
+        Some(fmu) => variables_of(fmu).to_vec(),
+        None => variables().iter().collect(),
+    }
+}
+
+/// The cells of one variable's row (with the FMU column when `with_fmus`).
+fn variable_row(v: &Variable, with_variability: bool, with_fmus: bool, format: Format) -> Vec<String> {
     let kind = if with_variability {
         format!("{} {}", v.variability.as_str(), type_name(v, format))
     } else {
@@ -208,26 +225,31 @@ fn variable_row(v: &Variable, with_variability: bool, format: Format) -> Vec<Str
         Format::Html => esc(&v.name, format),
         Format::Markdown => name(&v.name, format),
     };
-    vec![
-        var,
-        v.value_reference.to_string(),
-        kind,
-        start_text(v, format),
-        unit_text(v, format),
-        range_text(v, format),
-        esc(&v.description, format),
-    ]
+    let mut row = vec![var, v.value_reference.to_string()];
+    if with_fmus {
+        row.push(fmus_text(v));
+    }
+    row.extend([kind, start_text(v, format), unit_text(v, format), range_text(v, format), esc(&v.description, format)]);
+    row
 }
 
-/// The table of one causality's variables. `spheres`: which `sphere[i].*` rows it holds
-/// (`Folded`: `sphere[1]` only, with a note on how they repeat; `Without`; `Only`).
-pub fn variable_table(causality: Causality, spheres: Spheres, format: Format) -> String {
-    let vars: Vec<&Variable> = variables().iter().filter(|v| v.causality == causality).collect();
+/// The table of one causality's variables of FMU `fmu` (None: of both, with a column naming the
+/// FMU(s) of each). `spheres`: which `sphere[i].*` rows it holds (`Folded`: `sphere[1]` only,
+/// with a note on how they repeat; `Without`; `Only`).
+pub fn variable_table(fmu: Option<Fmu>, causality: Causality, spheres: Spheres, format: Format) -> String {
+    let vars: Vec<&Variable> = scope(fmu).into_iter().filter(|v| v.causality == causality).collect();
     // Inputs are all continuous Reals: the HTML says so above the table; Markdown says it in a column.
     let with_variability = causality != Causality::Input || format == Format::Markdown;
+    let with_fmus = fmu.is_none();
     let kind = if with_variability { "variability, type" } else { "type" };
-    let headers = ["name", "VR", kind, "start", "unit", "range", "description"];
-    let classes = [Some("var"), Some("num"), None, Some("start"), None, Some("range"), Some("desc")];
+    let mut headers = vec!["name", "VR"];
+    let mut classes = vec![Some("var"), Some("num")];
+    if with_fmus {
+        headers.push("FMU");
+        classes.push(None);
+    }
+    headers.extend([kind, "start", "unit", "range", "description"]);
+    classes.extend([None, Some("start"), None, Some("range"), Some("desc")]);
     let mut rows = Vec::new();
     let mut sphere_rows = 0;
     for v in &vars {
@@ -241,7 +263,7 @@ pub fn variable_table(causality: Causality, spheres: Spheres, format: Format) ->
             _ => true,
         };
         if shown {
-            rows.push(variable_row(v, with_variability, format));
+            rows.push(variable_row(v, with_variability, with_fmus, format));
         }
     }
     let mut s = table(&headers, &classes, &rows, format);
@@ -290,10 +312,10 @@ fn sphere_stride(vars: &[&Variable]) -> Option<u32> {
     Some(second.value_reference - first.value_reference)
 }
 
-/// The variables that use an enumeration type.
-fn users(e: &Enumeration, format: Format) -> String {
-    variables()
-        .iter()
+/// The variables (of FMU `fmu`, None: of both) that use an enumeration type.
+fn users(fmu: Option<Fmu>, e: &Enumeration, format: Format) -> String {
+    scope(fmu)
+        .into_iter()
         .filter(|v| v.var_type == VariableType::Enumeration(e.name))
         .map(|v| match format {
             Format::Html => format!("<span class=\"var\">{}</span>", esc(&v.name, format)),
@@ -303,10 +325,14 @@ fn users(e: &Enumeration, format: Format) -> String {
         .join(", ")
 }
 
-/// Every enumeration type with its codes, items and descriptions.
-pub fn enumeration_tables(format: Format) -> String {
+/// Every enumeration type (of FMU `fmu`, None: of both) with its codes, items and descriptions.
+pub fn enumeration_tables(fmu: Option<Fmu>, format: Format) -> String {
     let mut s = String::new();
-    for e in enumerations() {
+    let types = match fmu {
+        Some(fmu) => enumerations_of(fmu),
+        None => enumerations().to_vec(),
+    };
+    for e in types {
         let rows: Vec<Vec<String>> = e
             .items
             .iter()
@@ -325,7 +351,7 @@ pub fn enumeration_tables(format: Format) -> String {
                     "<h3 id=\"type-{0}\">{0}</h3>\n<p>{1}. Used by {2}.</p>",
                     esc(e.name, format),
                     esc(e.description, format),
-                    users(e, format)
+                    users(fmu, e, format)
                 );
             }
             Format::Markdown => {
@@ -334,7 +360,7 @@ pub fn enumeration_tables(format: Format) -> String {
                     "### {}\n\n{}. Used by {}.\n\n",
                     e.name,
                     esc(e.description, format),
-                    users(e, format)
+                    users(fmu, e, format)
                 );
             }
         }
@@ -402,32 +428,44 @@ pub fn default_experiment() -> String {
 /// The complete `docs/reference.md`.
 pub fn markdown() -> String {
     let f = Format::Markdown;
-    let count = |c: Causality| variables().iter().filter(|v| v.causality == c).count();
+    let count = |fmu: Fmu, c: Causality| variables_of(fmu).iter().filter(|v| v.causality == c).count();
     let mut s = String::new();
     let _ = write!(
         s,
         "# FootContact variable reference\n\n\
          <!-- Generated from the variable table (modelDescription/src/table.rs) by\n     \
          `{REFERENCE_COMMAND}`; do not edit by hand. -->\n\n\
-         Every variable of `FootContact.fmu` (FMI {FMI_VERSION} Co-Simulation, model identifier \
-         `{MODEL_IDENTIFIER}`, version {version}, GUID `{guid}`): {total} variables, {inputs} inputs, \
-         {outputs} outputs, {parameters} parameters. The same table writes `modelDescription.xml` and \
-         the FMU's `documentation/index.html`. VR is the value reference; names are the public \
+         Every variable of the two FMUs made from one variable table (FMI {FMI_VERSION} Co-Simulation, \
+         version {version}), each declaring only what it uses; the FMU column says which declares a \
+         variable (*both*: each, with the same value reference):\n\n",
+        version = env!("CARGO_PKG_VERSION"),
+    );
+    for fmu in Fmu::ALL {
+        let _ = writeln!(
+            s,
+            "- `{file}` (model identifier `{id}`, GUID `{guid}`): {what}; {inputs} inputs, {outputs} outputs, {parameters} parameters.",
+            file = fmu.file_name(),
+            id = fmu.model_identifier(),
+            guid = guid(fmu),
+            what = fmu.description(),
+            inputs = count(fmu, Causality::Input),
+            outputs = count(fmu, Causality::Output),
+            parameters = count(fmu, Causality::Parameter),
+        );
+    }
+    let _ = write!(
+        s,
+        "\nThe same table writes each FMU's `modelDescription.xml` and \
+         `documentation/index.html`. VR is the value reference; names are the public \
          interface (value references follow the table and may change between versions). Ranges are \
          inclusive and enforced: a value outside them is `fmi2Error`. *fixed* parameters can be set \
          before `fmi2ExitInitializationMode` only, *tunable* ones also between communication steps. \
          Enumerations are read and written with `fmi2GetInteger`/`fmi2SetInteger` (codes in \
          [Enumerations](#enumerations)); in a parameter file they may also be given by item name. \
          What the variables mean together: [guide.md](guide.md).\n\n",
-        version = env!("CARGO_PKG_VERSION"),
-        guid = guid(),
-        total = variables().len(),
-        inputs = count(Causality::Input),
-        outputs = count(Causality::Output),
-        parameters = count(Causality::Parameter),
     );
     let sections = [
-        (Causality::Input, "Inputs", "The pose and twist of each segment (ground frame) and, for `mode` = dynamics, the driving chain."),
+        (Causality::Input, "Inputs", "FootContact: the pose and twist of each segment (ground frame); FootDynamics: the driving chain (knee, shank, ankle)."),
         (Causality::Output, "Outputs", "Computed at every communication point; they depend directly on the inputs (direct feedthrough)."),
         (Causality::Parameter, "Parameters", ""),
     ];
@@ -436,9 +474,9 @@ pub fn markdown() -> String {
         if !intro.is_empty() {
             let _ = write!(s, "{intro}\n\n");
         }
-        s.push_str(&variable_table(causality, Spheres::Without, f));
+        s.push_str(&variable_table(None, causality, Spheres::Without, f));
         s.push('\n');
-        let spheres = variable_table(causality, Spheres::Only, f);
+        let spheres = variable_table(None, causality, Spheres::Only, f);
         if spheres.lines().count() > 2 {
             let _ = write!(
                 s,
@@ -450,7 +488,7 @@ pub fn markdown() -> String {
         }
     }
     s.push_str("## Enumerations\n\n");
-    s.push_str(&enumeration_tables(f));
+    s.push_str(&enumeration_tables(None, f));
     s.push_str("## Capabilities\n\n");
     s.push_str(&capabilities_table(f));
     s.push_str("\n## Log categories\n\nFor `fmi2SetDebugLogging`; errors and warnings are always delivered.\n\n");
@@ -500,7 +538,7 @@ mod tests {
     fn the_markdown_lists_every_variable_once_with_its_value_reference() {
         let md = markdown();
         for v in variables() {
-            let row = format!("| `{}` | {} |", v.name, v.value_reference);
+            let row = format!("| `{}` | {} | {} |", v.name, v.value_reference, fmus_text(v));
             assert_eq!(md.matches(&row).count(), 1, "{} missing or repeated", v.name);
         }
         for e in enumerations() {
@@ -512,11 +550,13 @@ mod tests {
         for (category, _) in LOG_CATEGORIES {
             assert!(md.contains(&format!("| `{category}` |")));
         }
-        assert!(md.contains(&guid()));
+        for fmu in Fmu::ALL {
+            assert!(md.contains(&guid(fmu)));
+        }
         // every table row has the header's number of cells
         for line in md.lines().filter(|l| l.starts_with('|')) {
             let cells = line.replace("\\|", "").matches('|').count();
-            assert!(cells == 8 || cells == 4 || cells == 3, "{line}");
+            assert!(cells == 9 || cells == 4 || cells == 3, "{line}");
         }
     }
 }

@@ -104,13 +104,6 @@ enumeration!(
 ]);
 
 enumeration!(
-    /// What the FMU computes (`mode`).
-    ModeChoice, MODE, "Mode", "What the FMU computes", [
-        Contact = 1, "contact", "Contact: hindfoot and toes poses in, contact wrenches out";
-        Dynamics = 2, "dynamics", "Forward dynamics (foot-model paper): knee point, shank orientation and ankle angle in; the toes integrated about the MTP on its spring-damper; contact wrenches, MTP angle, knee load out";
-]);
-
-enumeration!(
     /// The coordinates the forward dynamics integrates (`dynamics.formulation`).
     FormulationChoice, FORMULATION, "Formulation", "Coordinates the forward dynamics integrates", [
         Minimal = 1, "minimal", "The MTP angle alone: one scalar equation of motion of the toes about the MTP axis (fast)";
@@ -118,6 +111,12 @@ enumeration!(
 ]);
 
 /// Every enumeration, in the order `TypeDefinitions` lists them.
-pub fn enumerations() -> [&'static Enumeration; 7] {
-    [&UP_AXIS, &NORMAL_LAW, &FRICTION_LAW, &DAMPING_MODEL, &FOOT_SIDE, &MODE, &FORMULATION]
+pub fn enumerations() -> [&'static Enumeration; 6] {
+    [&UP_AXIS, &NORMAL_LAW, &FRICTION_LAW, &DAMPING_MODEL, &FOOT_SIDE, &FORMULATION]
+}
+
+/// The enumerations the variables of FMU `fmu` use, in the same order (its `TypeDefinitions`).
+pub fn enumerations_of(fmu: crate::Fmu) -> Vec<&'static Enumeration> {
+    let used = |e: &Enumeration| crate::variables_of(fmu).iter().any(|v| v.var_type == crate::VariableType::Enumeration(e.name));
+    enumerations().into_iter().filter(|e| used(e)).collect()
 }

@@ -1,11 +1,13 @@
-//! The FootContact variable table: the single source of truth for `modelDescription.xml`
-//! (see [`xml`]), for the value-reference dispatch of the FMU (the engine matches on
-//! [`Key`]), and for the GUID (see [`guid`]).
+//! The FootContact variable table: the single source of truth for the `modelDescription.xml`
+//! of both FMUs made from it (see [`fmu`] and [`xml`]), for the value-reference dispatch of the
+//! binary (the engine matches on [`Key`]), and for their GUIDs (see [`guid`]).
 //!
-//! Value reference = index of the variable in [`variables()`]. Names are the public interface.
+//! Value reference = index of the variable in [`variables()`], the same in each FMU that
+//! declares it (so an FMU's value references are not contiguous). Names are the public interface.
 
 pub mod capabilities;
 pub mod enumerations;
+pub mod fmu;
 pub mod table;
 pub mod units;
 pub mod xml;
@@ -15,36 +17,32 @@ pub use capabilities::{
     GENERATION_TOOL, LOG_CATEGORIES, LogCategory,
 };
 pub use enumerations::{
-    enumerations, Choice, DampingModelChoice, Enumeration, FootSideChoice, FormulationChoice, FrictionLawChoice, ModeChoice,
+    enumerations, enumerations_of, Choice, DampingModelChoice, Enumeration, FootSideChoice, FormulationChoice, FrictionLawChoice,
     NormalLawChoice, UpAxisChoice,
 };
+pub use fmu::{Fmu, Fmus};
 pub use table::{input_segment, output_depends_on_input, parameter_affects_initial_outputs};
 
 pub use table::{
-    variables, Axis, Causality, Initial, Key, QuaternionPart, Segment, Start,
+    variables, variables_of, Axis, Causality, Initial, Key, QuaternionPart, Segment, Start,
     Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE, segment_code, segment_from_code,
     mobility_coordinate,
 };
 // --- forward dynamics
 pub use table::{ChainBody, DynamicsKey, InertiaPart};
 
-/// FMI model identifier: the name of the shared library in `binaries/linux64/`.
-pub const MODEL_IDENTIFIER: &str = "FootContact";
-pub const MODEL_NAME: &str = "FootContact";
 pub const FMI_VERSION: &str = "2.0";
-/// The `description` attribute of `fmiModelDescription`.
-pub const MODEL_DESCRIPTION: &str =
-    "Biomechanical foot-ground contact model: segment poses in, ground reaction forces out";
 
-/// Deterministic GUID: a UUID v5 over the canonical text of the table (every field that the
-/// XML carries), so a change to any variable changes the GUID of both XML and binary.
-pub fn guid() -> String {
-    let mut canonical = String::new();
-    for v in variables() {
+/// Deterministic GUID of FMU `fmu`: a UUID v5 over its identifier and the canonical text of its
+/// variables (every field that the XML carries) and enumerations, so a change to any of them
+/// changes the GUID of both XML and binary, and the two FMUs never share one.
+pub fn guid(fmu: Fmu) -> String {
+    let mut canonical = format!("{}\n", fmu.model_identifier());
+    for v in variables_of(fmu) {
         canonical.push_str(&v.canonical_line());
         canonical.push('\n');
     }
-    for e in enumerations() {
+    for e in enumerations_of(fmu) {
         canonical.push_str(&format!("{e:?}\n"));
     }
     let namespace = uuid::Uuid::NAMESPACE_URL;

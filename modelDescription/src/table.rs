@@ -8,7 +8,8 @@ use std::fmt::Write as _;
 use footcontact_physics::dynamics::presets::paper_segments;
 use footcontact_physics::dynamics::ChainGeometry;
 
-use crate::enumerations::{Enumeration, DAMPING_MODEL, FOOT_SIDE, FORMULATION, FRICTION_LAW, MODE, NORMAL_LAW, UP_AXIS};
+use crate::enumerations::{Enumeration, DAMPING_MODEL, FOOT_SIDE, FORMULATION, FRICTION_LAW, NORMAL_LAW, UP_AXIS};
+use crate::fmu::{Fmu, Fmus};
 use std::sync::OnceLock;
 
 /// Largest sphere set the FMU carries (per-sphere variables exist for 1..=MAX_SPHERES).
@@ -141,9 +142,7 @@ pub enum Key {
     SphereRadius(usize),
 
     // --- forward dynamics
-    /// `mode`: contact or dynamics.
-    Mode,
-    /// A variable of the forward-dynamics mode.
+    /// A variable of the forward dynamics (FootDynamics only).
     Dynamics(DynamicsKey),
 
     // --- left foot, parameter file
@@ -273,9 +272,9 @@ pub fn input_segment(key: Key) -> Option<Segment> {
 }
 
 /// Whether output `output` can change, at the same instant, when input `input` is set: the
-/// structure behind `ModelStructure`'s dependencies and the directional derivatives. The union
-/// over both modes (`mode` is a parameter): in the contact mode the contact outputs follow the
-/// segment inputs (a segment's wrench its own segment's, the rest both); in the dynamics mode
+/// structure behind `ModelStructure`'s dependencies and the directional derivatives. The two
+/// FMUs have disjoint inputs, so one rule serves both: in FootContact the contact outputs follow
+/// the segment inputs (a segment's wrench its own segment's, the rest both); in FootDynamics
 /// they and the chain's outputs follow the driving inputs, except the MTP state (angle, speed,
 /// and the spring-damper's moment and energy, which the re-attached chain keeps) and what
 /// accumulates over steps (dissipated energies, step count). Step-averaged outputs are constant
@@ -409,6 +408,8 @@ pub struct Variable {
     pub min: Option<f64>,
     pub max: Option<f64>,
     pub description: String,
+    /// The FMU(s) that declare it; the value reference is the same in each.
+    pub fmus: Fmus,
 }
 
 impl Variable {
@@ -417,7 +418,7 @@ impl Variable {
         let mut s = String::new();
         let _ = write!(
             s,
-            "{}|{}|{:?}|{}|{}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}",
+            "{}|{}|{:?}|{}|{}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}|{:?}",
             self.name,
             self.value_reference,
             self.key,
@@ -430,7 +431,8 @@ impl Variable {
             self.display_unit,
             self.min,
             self.max,
-            self.description
+            self.description,
+            self.fmus
         );
         s
     }
@@ -438,6 +440,18 @@ impl Variable {
     pub fn is_parameter(&self) -> bool {
         self.causality == Causality::Parameter
     }
+
+    /// Whether FMU `fmu` declares it.
+    pub fn is_in(&self, fmu: Fmu) -> bool {
+        self.fmus.contains(fmu)
+    }
+}
+
+/// The variables FMU `fmu` declares, in table order (its `ModelVariables`).
+pub fn variables_of(fmu: Fmu) -> &'static [&'static Variable] {
+    static LISTS: OnceLock<[Vec<&'static Variable>; 2]> = OnceLock::new();
+    let lists = LISTS.get_or_init(|| Fmu::ALL.map(|f| variables().iter().filter(|v| v.is_in(f)).collect()));
+    &lists[fmu as usize]
 }
 
 
@@ -453,6 +467,8 @@ pub fn variables() -> &'static [Variable] {
 
 struct Builder {
     vars: Vec<Variable>,
+    /// The FMU(s) of the variables pushed next.
+    fmus: Fmus,
 }
 
 impl Builder {
@@ -488,6 +504,7 @@ impl Builder {
             min: None,
             max: None,
             description,
+            fmus: self.fmus,
         });
         self.vars.last_mut().expect("just pushed")
     }
@@ -569,22 +586,22 @@ impl Builder {
 fn dynamics_variables(b: &mut Builder) {
     use Variability::Fixed;
     let d = Key::Dynamics;
-    b.enum_parameter("mode", Key::Mode, &MODE, 1, "1 = contact (segment poses in), 2 = dynamics (knee, shank and ankle in; the toes integrated inside fmi2DoStep). Structural: fixed after initialisation");
+    let shared = std::mem::replace(&mut b.fmus, Fmus::Dynamics);
     let knee_start = [0.0, 0.55, 0.0];
     for a in Axis::ALL {
-        b.input(format!("knee.position.{}", a.name()), d(DynamicsKey::KneePosition(a)), knee_start[a.index()], "m", format!("mode = dynamics: knee joint centre in ground, {} component", a.name()));
+        b.input(format!("knee.position.{}", a.name()), d(DynamicsKey::KneePosition(a)), knee_start[a.index()], "m", format!("Knee joint centre in ground, {} component", a.name()));
     }
     for a in Axis::ALL {
-        b.input(format!("knee.velocity.{}", a.name()), d(DynamicsKey::KneeVelocity(a)), 0.0, "m/s", format!("mode = dynamics: knee joint centre velocity, ground axes, {} component (its input derivative is the acceleration)", a.name()));
+        b.input(format!("knee.velocity.{}", a.name()), d(DynamicsKey::KneeVelocity(a)), 0.0, "m/s", format!("Knee joint centre velocity, ground axes, {} component (its input derivative is the acceleration)", a.name()));
     }
     for q in QuaternionPart::ALL {
-        b.input(format!("shank.orientation.{}", q.name()), d(DynamicsKey::ShankOrientation(q)), if q == QuaternionPart::W { 1.0 } else { 0.0 }, "1", format!("mode = dynamics: shank orientation, unit quaternion body-to-ground (scalar first), {} component; normalised on input", q.name()));
+        b.input(format!("shank.orientation.{}", q.name()), d(DynamicsKey::ShankOrientation(q)), if q == QuaternionPart::W { 1.0 } else { 0.0 }, "1", format!("Shank orientation, unit quaternion body-to-ground (scalar first), {} component; normalised on input", q.name()));
     }
     for a in Axis::ALL {
-        b.input(format!("shank.angular_velocity.{}", a.name()), d(DynamicsKey::ShankAngularVelocity(a)), 0.0, "rad/s", format!("mode = dynamics: shank angular velocity, ground axes, {} component (its input derivative is the angular acceleration)", a.name()));
+        b.input(format!("shank.angular_velocity.{}", a.name()), d(DynamicsKey::ShankAngularVelocity(a)), 0.0, "rad/s", format!("Shank angular velocity, ground axes, {} component (its input derivative is the angular acceleration)", a.name()));
     }
-    b.input("ankle.angle".into(), d(DynamicsKey::AnkleAngle), 0.0, "rad", "mode = dynamics: ankle angle (> 0 dorsiflexion, about chain.ankle_axis)".into());
-    b.input("ankle.speed".into(), d(DynamicsKey::AnkleSpeed), 0.0, "rad/s", "mode = dynamics: ankle angular speed (its input derivative is the angular acceleration)".into());
+    b.input("ankle.angle".into(), d(DynamicsKey::AnkleAngle), 0.0, "rad", "Ankle angle (> 0 dorsiflexion, about chain.ankle_axis)".into());
+    b.input("ankle.speed".into(), d(DynamicsKey::AnkleSpeed), 0.0, "rad/s", "Ankle angular speed (its input derivative is the angular acceleration)".into());
 
     // The defaults are the physics' own: the bundled subject's chain and the paper's segments.
     let geometry = ChainGeometry::bundled_subject();
@@ -630,45 +647,47 @@ fn dynamics_variables(b: &mut Builder) {
     b.real_parameter("dynamics.tolerance", d(DynamicsKey::Tolerance), Fixed, 1e-6, Some("m"), Some(1e-12), Some(1.0), "Local position error per internal step that the step-size control keeps");
     b.enum_parameter("dynamics.formulation", d(DynamicsKey::Formulation), &FORMULATION, 1, "1 = minimal (the MTP angle alone, fast), 2 = natural coordinates (the reference multibody formulation); both integrate the same dynamics with the same trapezoidal rule and step control");
 
-    b.output("mtp.angle".into(), d(DynamicsKey::MtpAngle), Some("rad"), "mode = dynamics: MTP angle (toes dorsiflexion > 0)".into());
-    b.output("mtp.speed".into(), d(DynamicsKey::MtpSpeed), Some("rad/s"), "mode = dynamics: MTP angular speed".into());
-    b.output("mtp.moment".into(), d(DynamicsKey::MtpMoment), Some("N.m"), "mode = dynamics: spring-damper moment on the toes about the MTP axis".into());
+    b.output("mtp.angle".into(), d(DynamicsKey::MtpAngle), Some("rad"), "MTP angle (toes dorsiflexion > 0)".into());
+    b.output("mtp.speed".into(), d(DynamicsKey::MtpSpeed), Some("rad/s"), "MTP angular speed".into());
+    b.output("mtp.moment".into(), d(DynamicsKey::MtpMoment), Some("N.m"), "Spring-damper moment on the toes about the MTP axis".into());
     for seg in Segment::ALL {
         let s = seg.name();
         for a in Axis::ALL {
-            b.output(format!("dynamics.{s}.position.{}", a.name()), d(DynamicsKey::ComputedPosition(seg, a)), Some("m"), format!("mode = dynamics: computed {s} origin in ground, {} component", a.name()));
+            b.output(format!("dynamics.{s}.position.{}", a.name()), d(DynamicsKey::ComputedPosition(seg, a)), Some("m"), format!("Computed {s} origin in ground, {} component", a.name()));
         }
         for q in QuaternionPart::ALL {
-            b.output(format!("dynamics.{s}.orientation.{}", q.name()), d(DynamicsKey::ComputedOrientation(seg, q)), Some("1"), format!("mode = dynamics: computed {s} orientation (unit quaternion body-to-ground), {} component", q.name()));
+            b.output(format!("dynamics.{s}.orientation.{}", q.name()), d(DynamicsKey::ComputedOrientation(seg, q)), Some("1"), format!("Computed {s} orientation (unit quaternion body-to-ground), {} component", q.name()));
         }
         for a in Axis::ALL {
-            b.output(format!("dynamics.{s}.velocity.{}", a.name()), d(DynamicsKey::ComputedVelocity(seg, a)), Some("m/s"), format!("mode = dynamics: computed {s} origin velocity, {} component", a.name()));
+            b.output(format!("dynamics.{s}.velocity.{}", a.name()), d(DynamicsKey::ComputedVelocity(seg, a)), Some("m/s"), format!("Computed {s} origin velocity, {} component", a.name()));
         }
         for a in Axis::ALL {
-            b.output(format!("dynamics.{s}.angular_velocity.{}", a.name()), d(DynamicsKey::ComputedAngularVelocity(seg, a)), Some("rad/s"), format!("mode = dynamics: computed {s} angular velocity, {} component", a.name()));
+            b.output(format!("dynamics.{s}.angular_velocity.{}", a.name()), d(DynamicsKey::ComputedAngularVelocity(seg, a)), Some("rad/s"), format!("Computed {s} angular velocity, {} component", a.name()));
         }
     }
     for a in Axis::ALL {
-        b.output(format!("knee.force.{}", a.name()), d(DynamicsKey::KneeForce(a)), Some("N"), format!("mode = dynamics: load of the modelled chain on the host at the knee joint centre (apply it to the host's segment there), {} component", a.name()));
+        b.output(format!("knee.force.{}", a.name()), d(DynamicsKey::KneeForce(a)), Some("N"), format!("Load of the modelled chain on the host at the knee joint centre (apply it to the host's segment there), {} component", a.name()));
     }
     for a in Axis::ALL {
-        b.output(format!("knee.moment.{}", a.name()), d(DynamicsKey::KneeMoment(a)), Some("N.m"), format!("mode = dynamics: moment of that load about the knee joint centre, {} component", a.name()));
+        b.output(format!("knee.moment.{}", a.name()), d(DynamicsKey::KneeMoment(a)), Some("N.m"), format!("Moment of that load about the knee joint centre, {} component", a.name()));
     }
-    b.output("constraint.residual".into(), d(DynamicsKey::ConstraintResidual), Some("m"), "mode = dynamics: norm of the natural-coordinates constraint residual".into());
-    b.output("energy.kinetic".into(), d(DynamicsKey::KineticEnergy), Some("J"), "mode = dynamics: kinetic energy of shank, hindfoot and toes".into());
-    b.output("energy.spring".into(), d(DynamicsKey::SpringEnergy), Some("J"), "mode = dynamics: MTP spring energy".into());
-    b.output("energy.contact_elastic".into(), d(DynamicsKey::ContactEnergy), Some("J"), "mode = dynamics: elastic energy stored in the contacts".into());
-    b.output("energy.dissipated_contact".into(), d(DynamicsKey::ContactDissipated), Some("J"), "mode = dynamics: energy dissipated by the contact damping since the start".into());
-    b.output("energy.dissipated_friction".into(), d(DynamicsKey::FrictionDissipated), Some("J"), "mode = dynamics: energy dissipated by friction since the start".into());
-    b.output("energy.dissipated_mtp".into(), d(DynamicsKey::MtpDissipated), Some("J"), "mode = dynamics: energy dissipated by the MTP damper since the start".into());
-    b.discrete_output("dynamics.steps".into(), d(DynamicsKey::Steps), VariableType::Integer, "mode = dynamics: internal integration steps since the start".into());
+    b.output("constraint.residual".into(), d(DynamicsKey::ConstraintResidual), Some("m"), "Norm of the natural-coordinates constraint residual".into());
+    b.output("energy.kinetic".into(), d(DynamicsKey::KineticEnergy), Some("J"), "Kinetic energy of shank, hindfoot and toes".into());
+    b.output("energy.spring".into(), d(DynamicsKey::SpringEnergy), Some("J"), "MTP spring energy".into());
+    b.output("energy.contact_elastic".into(), d(DynamicsKey::ContactEnergy), Some("J"), "Elastic energy stored in the contacts".into());
+    b.output("energy.dissipated_contact".into(), d(DynamicsKey::ContactDissipated), Some("J"), "Energy dissipated by the contact damping since the start".into());
+    b.output("energy.dissipated_friction".into(), d(DynamicsKey::FrictionDissipated), Some("J"), "Energy dissipated by friction since the start".into());
+    b.output("energy.dissipated_mtp".into(), d(DynamicsKey::MtpDissipated), Some("J"), "Energy dissipated by the MTP damper since the start".into());
+    b.discrete_output("dynamics.steps".into(), d(DynamicsKey::Steps), VariableType::Integer, "Internal integration steps since the start".into());
+    b.fmus = shared;
 }
 
 
 fn build() -> Vec<Variable> {
     use Causality::*;
     use Variability::*;
-    let mut b = Builder { vars: Vec::new() };
+    // The segment poses are FootContact's inputs only (FootDynamics computes them).
+    let mut b = Builder { vars: Vec::new(), fmus: Fmus::Contact };
 
     // Inputs: the 13 kinematic values of each segment, ground axes.
     for seg in Segment::ALL {
@@ -711,7 +730,9 @@ fn build() -> Vec<Variable> {
         }
     }
 
-    // Outputs: ground reaction, segment wrenches, per-sphere detail.
+    // Outputs: ground reaction, segment wrenches, per-sphere detail; both FMUs compute them, and
+    // both take the contact model's parameters below.
+    b.fmus = Fmus::Both;
     for a in Axis::ALL {
         b.output(format!("grf.force.{}", a.name()), Key::GrfForce(a), Some("N"), format!("Ground reaction force on the foot (floor on foot), {} component", a.name()));
     }
@@ -817,8 +838,10 @@ fn build() -> Vec<Variable> {
     b.real_parameter("friction.elastic_anchor.damping", Key::ElasticAnchorDamping, Tunable, 500.0, Some("N.s/m"), Some(0.0), Some(1e9), "Tangential damping c acting on the slip velocity while anchored");
 
     // Stepping inside fmi2DoStep.
-    b.real_parameter("cosimulation.max_substep", Key::MaxSubstep, Tunable, 1e-4, Some("s"), Some(1e-7), Some(1.0), "Longest sub-step inside fmi2DoStep when the inputs move within the step (input derivatives set) or the friction state evolves; with the elastic-anchor law sub-steps are also short enough that a sphere slips by at most a quarter of its stick range mu_k f_n / k")
-        .display_unit = Some("ms");
+    // FootContact's sub-steps; FootDynamics' integrator has dynamics.max_step.
+    let substep = b.real_parameter("cosimulation.max_substep", Key::MaxSubstep, Tunable, 1e-4, Some("s"), Some(1e-7), Some(1.0), "Longest sub-step inside fmi2DoStep when the inputs move within the step (input derivatives set) or the friction state evolves; with the elastic-anchor law sub-steps are also short enough that a sphere slips by at most a quarter of its stick range mu_k f_n / k");
+    substep.display_unit = Some("ms");
+    substep.fmus = Fmus::Contact;
 
     b.push(
         "spheres.preset".into(),
@@ -863,7 +886,7 @@ fn build() -> Vec<Variable> {
             .display_unit = Some("mm");
     }
 
-    // --- forward dynamics (mode = dynamics)
+    // --- forward dynamics (FootDynamics)
     dynamics_variables(&mut b);
 
     // --- left foot, parameter file
@@ -890,7 +913,9 @@ fn build() -> Vec<Variable> {
     b.real_parameter("friction.smooth.dynamic_friction", Key::SmoothDynamicFriction, Tunable, 0.0, Some("1"), Some(0.0), Some(10.0), "SmoothSphereHalfSpaceForce dynamic_friction mu_d (OpenSim default 0; Moco example: 0.8)");
     b.real_parameter("friction.smooth.viscous_friction", Key::SmoothViscousFriction, Tunable, 0.0, Some("s/m"), Some(0.0), Some(1e4), "SmoothSphereHalfSpaceForce viscous_friction mu_v (OpenSim default 0; Moco example: 0.5)");
     b.real_parameter("friction.smooth.transition_velocity", Key::SmoothTransitionVelocity, Tunable, 0.01, Some("m/s"), Some(1e-9), Some(10.0), "SmoothSphereHalfSpaceForce transition_velocity v_t0 (OpenSim default 0.01; Moco example: 0.2)");
-    // Interface mobility of the host (mobility coupling), upper triangle.
+    // Interface mobility of the host (mobility coupling), upper triangle: FootContact's, whose
+    // inputs are the segments' poses.
+    b.fmus = Fmus::Contact;
     for i in 0..MOBILITY_SIZE {
         for j in i..MOBILITY_SIZE {
             let (row, col) = (mobility_coordinate(i), mobility_coordinate(j));
@@ -963,7 +988,9 @@ mod tests {
 
     #[test]
     fn guid_is_stable() {
-        assert_eq!(crate::guid(), crate::guid());
-        assert_eq!(crate::guid().len(), 38);
+        for fmu in Fmu::ALL {
+            assert_eq!(crate::guid(fmu), crate::guid(fmu));
+            assert_eq!(crate::guid(fmu).len(), 38);
+        }
     }
 }

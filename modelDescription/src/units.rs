@@ -74,11 +74,11 @@ pub fn unit(name: &str) -> Option<&'static Unit> {
     UNITS.iter().find(|u| u.name == name)
 }
 
-/// The units used by the variable table (as `unit` or as the unit of a `displayUnit`), in
+/// The units FMU `fmu`'s variables use (as `unit` or as the unit of a `displayUnit`), in
 /// [`UNITS`] order. Panics if the table uses an undeclared unit or display unit: that is a
 /// programming error caught by the tests.
-pub fn used_units() -> Vec<&'static Unit> {
-    let vars = crate::variables();
+pub fn used_units(fmu: crate::Fmu) -> Vec<&'static Unit> {
+    let vars = crate::variables_of(fmu);
     for v in vars {
         if let Some(u) = v.unit {
             let def = unit(u).unwrap_or_else(|| panic!("variable {}: unit {u:?} is not in units::UNITS", v.name));

@@ -29,10 +29,11 @@ use crate::capabilities::{
     CoSimulationCapabilities, CO_SIMULATION, DEFAULT_START_TIME, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME,
     GENERATION_TOOL, LOG_CATEGORIES,
 };
-use crate::enumerations::enumerations;
+use crate::enumerations::enumerations_of;
+use crate::fmu::Fmu;
 use crate::table::{Causality, Start, Variable, VariableType};
 use crate::units::{used_units, Unit};
-use crate::{guid, variables, FMI_VERSION, MODEL_DESCRIPTION, MODEL_IDENTIFIER, MODEL_NAME};
+use crate::{guid, variables_of, FMI_VERSION};
 
 /// The `guid` attribute of a modelDescription.xml, parsed (a host checks it against the
 /// binary's before instantiating).
@@ -45,9 +46,11 @@ pub fn guid_of(xml: &str) -> Result<String, String> {
     quick_xml::de::from_str::<Root>(xml).map(|root| root.guid).map_err(|e| format!("not an FMI 2.0 modelDescription with a guid: {e}"))
 }
 
-/// The complete `modelDescription.xml` text.
-pub fn model_description_xml() -> String {
-    let doc = document();
+/// The complete `modelDescription.xml` text of FMU `fmu`: its variables only, in table order,
+/// with their table value references; `ScalarVariable` indices (and so `ModelStructure`) count
+/// in this list.
+pub fn model_description_xml(fmu: Fmu) -> String {
+    let doc = document(fmu);
     let mut body = String::new();
     let mut ser = quick_xml::se::Serializer::new(&mut body);
     ser.indent(' ', 2);
@@ -60,24 +63,24 @@ pub fn model_description_xml() -> String {
 }
 
 /// 1-based `ScalarVariable` indices of the inputs (the Knowns of `ModelStructure/Outputs`).
-pub fn input_indices() -> Vec<u32> {
-    indices_where(|v| v.causality == Causality::Input)
+pub fn input_indices(fmu: Fmu) -> Vec<u32> {
+    indices_where(fmu, |v| v.causality == Causality::Input)
 }
 
 /// 1-based `ScalarVariable` indices of the outputs (`ModelStructure/Outputs`).
-pub fn output_indices() -> Vec<u32> {
-    indices_where(|v| v.causality == Causality::Output)
+pub fn output_indices(fmu: Fmu) -> Vec<u32> {
+    indices_where(fmu, |v| v.causality == Causality::Output)
 }
 
 /// 1-based indices of `ModelStructure/InitialUnknowns`: outputs with initial calculated (or
 /// approx); we have no calculated parameters and no exposed states.
-pub fn initial_unknown_indices() -> Vec<u32> {
+pub fn initial_unknown_indices(fmu: Fmu) -> Vec<u32> {
     use crate::table::Initial;
-    indices_where(|v| v.causality == Causality::Output && v.initial != Some(Initial::Exact))
+    indices_where(fmu, |v| v.causality == Causality::Output && v.initial != Some(Initial::Exact))
 }
 
-fn indices_where(f: impl Fn(&Variable) -> bool) -> Vec<u32> {
-    variables()
+fn indices_where(fmu: Fmu, f: impl Fn(&Variable) -> bool) -> Vec<u32> {
+    variables_of(fmu)
         .iter()
         .enumerate()
         .filter(|(_, v)| f(v))
@@ -389,20 +392,20 @@ struct Unknown {
 // ---------------------------------------------------------------------------------------------
 // From the table to the document
 
-fn document() -> FmiModelDescription {
-    let units = used_units();
-    let enums = enumerations();
+fn document(fmu: Fmu) -> FmiModelDescription {
+    let units = used_units(fmu);
+    let enums = enumerations_of(fmu);
     FmiModelDescription {
         fmi_version: FMI_VERSION,
-        model_name: MODEL_NAME,
-        guid: guid(),
-        description: MODEL_DESCRIPTION,
+        model_name: fmu.model_name(),
+        guid: guid(fmu),
+        description: fmu.description(),
         generation_tool: GENERATION_TOOL,
         version: env!("CARGO_PKG_VERSION"),
         license: "Apache-2.0",
         variable_naming_convention: "structured",
         number_of_event_indicators: "0",
-        co_simulation: co_simulation(&CO_SIMULATION),
+        co_simulation: co_simulation(fmu, &CO_SIMULATION),
         unit_definitions: (!units.is_empty()).then(|| UnitDefinitions { units: units.into_iter().map(unit_xml).collect() }),
         type_definitions: (!enums.is_empty()).then(|| TypeDefinitions {
             simple_types: enums
@@ -424,14 +427,14 @@ fn document() -> FmiModelDescription {
             stop_time: real(DEFAULT_STOP_TIME),
             step_size: real(DEFAULT_STEP_SIZE),
         },
-        model_variables: ModelVariables { variables: variables().iter().map(scalar_variable).collect() },
-        model_structure: model_structure(),
+        model_variables: ModelVariables { variables: variables_of(fmu).iter().map(|v| scalar_variable(v)).collect() },
+        model_structure: model_structure(fmu),
     }
 }
 
-fn co_simulation(c: &CoSimulationCapabilities) -> CoSimulation {
+fn co_simulation(fmu: Fmu, c: &CoSimulationCapabilities) -> CoSimulation {
     CoSimulation {
-        model_identifier: MODEL_IDENTIFIER,
+        model_identifier: fmu.model_identifier(),
         needs_execution_tool: boolean(c.needs_execution_tool),
         can_handle_variable_communication_step_size: boolean(c.can_handle_variable_communication_step_size),
         can_interpolate_inputs: boolean(c.can_interpolate_inputs),
@@ -539,36 +542,37 @@ fn index_list(indices: impl Iterator<Item = u32>) -> String {
     indices.map(|i| i.to_string()).collect::<Vec<_>>().join(" ")
 }
 
-/// 1-based indices of the inputs output `v` depends on (see [`crate::output_depends_on_input`]).
-pub fn output_dependencies(v: &Variable) -> Vec<u32> {
-    indices_where(|k| k.causality == Causality::Input && crate::output_depends_on_input(v.key, k.key))
+/// 1-based indices (in FMU `fmu`) of the inputs output `v` depends on (see
+/// [`crate::output_depends_on_input`]).
+pub fn output_dependencies(fmu: Fmu, v: &Variable) -> Vec<u32> {
+    indices_where(fmu, |k| k.causality == Causality::Input && crate::output_depends_on_input(v.key, k.key))
 }
 
-/// 1-based indices of the Knowns initial unknown `v` depends on: its inputs and every parameter
-/// that shapes the outputs at initialization.
-pub fn initial_dependencies(v: &Variable) -> Vec<u32> {
+/// 1-based indices (in FMU `fmu`) of the Knowns initial unknown `v` depends on: its inputs and
+/// every parameter that shapes the outputs at initialization.
+pub fn initial_dependencies(fmu: Fmu, v: &Variable) -> Vec<u32> {
     use crate::table::Initial;
-    indices_where(|k| {
+    indices_where(fmu, |k| {
         (k.causality == Causality::Input && crate::output_depends_on_input(v.key, k.key))
             || (k.initial == Some(Initial::Exact) && crate::parameter_affects_initial_outputs(k.key))
     })
 }
 
-fn model_structure() -> ModelStructure {
-    let outputs = output_indices();
-    let initial = initial_unknown_indices();
-    let variable = |index: u32| &variables()[index as usize - 1];
+fn model_structure(fmu: Fmu) -> ModelStructure {
+    let outputs = output_indices(fmu);
+    let initial = initial_unknown_indices(fmu);
+    let variable = |index: u32| variables_of(fmu)[index as usize - 1];
     ModelStructure {
         outputs: (!outputs.is_empty()).then(|| Unknowns {
             unknowns: outputs
                 .iter()
-                .map(|&index| Unknown { index, dependencies: Some(index_list(output_dependencies(variable(index)).into_iter())) })
+                .map(|&index| Unknown { index, dependencies: Some(index_list(output_dependencies(fmu, variable(index)).into_iter())) })
                 .collect(),
         }),
         initial_unknowns: (!initial.is_empty()).then(|| Unknowns {
             unknowns: initial
                 .iter()
-                .map(|&index| Unknown { index, dependencies: Some(index_list(initial_dependencies(variable(index)).into_iter())) })
+                .map(|&index| Unknown { index, dependencies: Some(index_list(initial_dependencies(fmu, variable(index)).into_iter())) })
                 .collect(),
         }),
     }
@@ -577,8 +581,11 @@ fn model_structure() -> ModelStructure {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn the_guid_read_back_from_the_xml_is_the_tables() {
-        assert_eq!(super::guid_of(&super::model_description_xml()).unwrap(), crate::guid());
+    fn the_guid_read_back_from_the_xml_is_the_fmus() {
+        for fmu in crate::Fmu::ALL {
+            assert_eq!(super::guid_of(&super::model_description_xml(fmu)).unwrap(), crate::guid(fmu));
+        }
+        assert_ne!(crate::guid(crate::Fmu::Contact), crate::guid(crate::Fmu::Dynamics));
         assert!(super::guid_of("<fmiModelDescription fmiVersion=\"2.0\"/>").is_err());
     }
 
@@ -626,22 +633,28 @@ mod tests {
 
     #[test]
     fn xml_parses_back_with_one_scalar_variable_per_table_row() {
-        let xml = model_description_xml();
+        for fmu in Fmu::ALL {
+            one_scalar_variable_per_table_row(fmu);
+        }
+    }
+
+    fn one_scalar_variable_per_table_row(fmu: Fmu) {
+        let xml = model_description_xml(fmu);
         assert!(xml.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription"));
         let els = elements(&xml);
         let root = &els.iter().find(|e| e.1 == "fmiModelDescription").unwrap().2;
         assert_eq!(root["fmiVersion"], "2.0");
-        assert_eq!(root["guid"], guid());
-        assert_eq!(root["modelName"], MODEL_NAME);
+        assert_eq!(root["guid"], guid(fmu));
+        assert_eq!(root["modelName"], fmu.model_name());
         assert_eq!(root["variableNamingConvention"], "structured");
 
         let cs = &els.iter().find(|e| e.1 == "CoSimulation").unwrap().2;
-        assert_eq!(cs["modelIdentifier"], MODEL_IDENTIFIER);
+        assert_eq!(cs["modelIdentifier"], fmu.model_identifier());
         assert_eq!(cs["canHandleVariableCommunicationStepSize"], "true");
         assert_eq!(cs["canBeInstantiatedOnlyOncePerProcess"], "false");
 
         let svs: Vec<_> = els.iter().filter(|e| e.1 == "ScalarVariable").collect();
-        let table = variables();
+        let table = variables_of(fmu);
         assert_eq!(svs.len(), table.len());
         for (sv, v) in svs.iter().zip(table) {
             assert_eq!(sv.0, "ModelVariables");
@@ -666,14 +679,20 @@ mod tests {
 
     #[test]
     fn starts_round_trip_and_integers_are_integers() {
-        let xml = model_description_xml();
+        for fmu in Fmu::ALL {
+            starts_round_trip(fmu);
+        }
+    }
+
+    fn starts_round_trip(fmu: Fmu) {
+        let xml = model_description_xml(fmu);
         let els = elements(&xml);
         let mut i = 0;
         for w in els.windows(2) {
             if w[0].1 != "ScalarVariable" {
                 continue;
             }
-            let v = &variables()[i];
+            let v = variables_of(fmu)[i];
             i += 1;
             let attrs = &w[1].2;
             match (&v.start, attrs.get("start")) {
@@ -699,14 +718,21 @@ mod tests {
 
     #[test]
     fn model_structure_follows_the_standard() {
-        let xml = model_description_xml();
+        for fmu in Fmu::ALL {
+            model_structure_of(fmu);
+        }
+    }
+
+    fn model_structure_of(fmu: Fmu) {
+        let xml = model_description_xml(fmu);
         let els = elements(&xml);
-        let inputs = input_indices();
+        let inputs = input_indices(fmu);
         let outputs: Vec<_> = els.iter().filter(|e| e.0 == "Outputs").collect();
-        let expected: Vec<u32> = variables()
-            .iter()
-            .filter(|v| v.causality == Causality::Output)
-            .map(|v| v.value_reference + 1)
+        // Indices count in the FMU's own list.
+        let expected: Vec<u32> = (1..)
+            .zip(variables_of(fmu))
+            .filter(|(_, v)| v.causality == Causality::Output)
+            .map(|(i, _)| i)
             .collect();
         assert_eq!(outputs.len(), expected.len());
         let parse = |s: &str| s.split_whitespace().map(|x| x.parse::<u32>().unwrap()).collect::<Vec<u32>>();
@@ -722,7 +748,7 @@ mod tests {
             assert_eq!(u.2["index"], idx.to_string());
             let deps = parse(&u.2["dependencies"]);
             let knowns_ok = deps.iter().all(|&d| {
-                let k = &variables()[d as usize - 1];
+                let k = variables_of(fmu)[d as usize - 1];
                 k.causality == Causality::Input || k.initial == Some(crate::table::Initial::Exact)
             });
             assert!(knowns_ok && deps.windows(2).all(|w| w[0] < w[1]), "{idx}");
@@ -732,28 +758,65 @@ mod tests {
     #[test]
     fn dependencies_are_the_tables_structure() {
         use crate::{Key, Segment};
-        let name = |n: &str| crate::value_reference(n).unwrap() + 1;
-        let deps = |n: &str| output_dependencies(&variables()[name(n) as usize - 1]);
-        // A segment's wrench: its own segment's 13 inputs and the dynamics mode's 15.
-        let hindfoot = deps("hindfoot.force.x");
-        assert_eq!(hindfoot.len(), 13 + 15);
-        assert!(hindfoot.iter().all(|&d| !matches!(variables()[d as usize - 1].key, k if crate::input_segment(k) == Some(Segment::Toes))));
-        assert_eq!(deps("grf.force.y").len(), 26 + 15);
-        assert_eq!(deps("sphere[16].normal_force").len(), 26 + 15);
-        assert!(deps("mtp.angle").is_empty() && deps("energy.dissipated_friction").is_empty());
-        assert_eq!(deps("knee.force.y").len(), 15);
-        assert!(matches!(variables()[deps("knee.force.y")[0] as usize - 1].key, Key::Dynamics(_)));
-        assert_eq!(deps("toes.mean_moment.z"), deps("toes.moment.z"));
+        let (contact, dynamics) = (Fmu::Contact, Fmu::Dynamics);
+        let index = |fmu: Fmu, n: &str| variables_of(fmu).iter().position(|v| v.name == n).unwrap_or_else(|| panic!("{n} not in {fmu:?}")) as u32 + 1;
+        let variable = |fmu: Fmu, i: u32| variables_of(fmu)[i as usize - 1];
+        let deps = |fmu: Fmu, n: &str| output_dependencies(fmu, variable(fmu, index(fmu, n)));
+        // FootContact: a segment's wrench follows its own segment's 13 inputs.
+        let hindfoot = deps(contact, "hindfoot.force.x");
+        assert_eq!(hindfoot.len(), 13);
+        assert!(hindfoot.iter().all(|&d| crate::input_segment(variable(contact, d).key) == Some(Segment::Hindfoot)));
+        assert_eq!(deps(contact, "grf.force.y").len(), 26);
+        assert_eq!(deps(contact, "sphere[16].normal_force").len(), 26);
+        // FootDynamics: the 15 driving inputs.
+        assert_eq!(deps(dynamics, "hindfoot.force.x").len(), 15);
+        assert_eq!(deps(dynamics, "grf.force.y").len(), 15);
+        assert!(deps(dynamics, "mtp.angle").is_empty() && deps(dynamics, "energy.dissipated_friction").is_empty());
+        assert_eq!(deps(dynamics, "knee.force.y").len(), 15);
+        assert!(matches!(variable(dynamics, deps(dynamics, "knee.force.y")[0]).key, Key::Dynamics(_)));
+        assert_eq!(deps(contact, "toes.mean_moment.z"), deps(contact, "toes.moment.z"));
         // Initial unknowns: the same inputs and the parameters but the step controls.
-        let v = &variables()[name("grf.force.y") as usize - 1];
-        let initial = initial_dependencies(v);
-        assert!(initial.contains(&name("floor.height")) && initial.contains(&name("sphere[3].radius")));
-        assert!(!initial.contains(&name("cosimulation.max_substep")));
+        let initial = initial_dependencies(contact, variable(contact, index(contact, "grf.force.y")));
+        assert!(initial.contains(&index(contact, "floor.height")) && initial.contains(&index(contact, "sphere[3].radius")));
+        assert!(!initial.contains(&index(contact, "cosimulation.max_substep")));
+        let initial = initial_dependencies(dynamics, variable(dynamics, index(dynamics, "grf.force.y")));
+        assert!(initial.contains(&index(dynamics, "floor.height")) && initial.contains(&index(dynamics, "chain.mtp_axis.z")));
+        assert!(!initial.contains(&index(dynamics, "dynamics.max_step")));
+    }
+
+    #[test]
+    fn each_fmu_declares_only_what_it_uses() {
+        let names = |fmu: Fmu| variables_of(fmu).iter().map(|v| v.name.as_str()).collect::<Vec<_>>();
+        let (contact, dynamics) = (names(Fmu::Contact), names(Fmu::Dynamics));
+        for (list, absent) in [
+            (&contact, ["knee.position.x", "ankle.speed", "chain.mtp_axis.x", "mtp.angle", "dynamics.formulation"]),
+            (&dynamics, ["hindfoot.position.x", "toes.angular_velocity.z", "coupling.mobility[1,1]", "cosimulation.max_substep", "hindfoot.position.y"]),
+        ] {
+            for name in absent {
+                assert!(!list.contains(&name), "{name}");
+            }
+        }
+        for shared in ["grf.force.y", "floor.height", "contact.normal_law", "sphere[1].radius", "parameters.file", "foot.side"] {
+            assert!(contact.contains(&shared) && dynamics.contains(&shared), "{shared}");
+        }
+        assert!(!contact.contains(&"mode") && !dynamics.contains(&"mode"));
+        let inputs = |fmu: Fmu| input_indices(fmu).len();
+        assert_eq!((inputs(Fmu::Contact), inputs(Fmu::Dynamics)), (26, 15));
+        // Every variable is in at least one FMU, with the same value reference in each.
+        assert!(crate::variables().iter().all(|v| Fmu::ALL.iter().any(|&f| v.is_in(f))));
+        let types = |fmu: Fmu| enumerations_of(fmu).iter().map(|e| e.name).collect::<Vec<_>>();
+        assert!(!types(Fmu::Contact).contains(&"Formulation") && types(Fmu::Dynamics).contains(&"Formulation"));
     }
 
     #[test]
     fn units_and_display_units_are_declared() {
-        let xml = model_description_xml();
+        for fmu in Fmu::ALL {
+            units_declared(fmu);
+        }
+    }
+
+    fn units_declared(fmu: Fmu) {
+        let xml = model_description_xml(fmu);
         let els = elements(&xml);
         let mut declared: BTreeMap<String, Vec<String>> = BTreeMap::new();
         let mut current = String::new();
@@ -781,12 +844,18 @@ mod tests {
 
     #[test]
     fn log_categories_and_enumerations_are_declared() {
-        let xml = model_description_xml();
+        for fmu in Fmu::ALL {
+            categories_and_enumerations(fmu);
+        }
+    }
+
+    fn categories_and_enumerations(fmu: Fmu) {
+        let xml = model_description_xml(fmu);
         let els = elements(&xml);
         let cats: Vec<_> = els.iter().filter(|e| e.1 == "Category").map(|e| e.2["name"].clone()).collect();
         assert_eq!(cats, LOG_CATEGORIES.iter().map(|c| c.0.to_string()).collect::<Vec<_>>());
         let types: Vec<_> = els.iter().filter(|e| e.1 == "SimpleType").map(|e| e.2["name"].clone()).collect();
-        assert_eq!(types, enumerations().iter().map(|e| e.name.to_string()).collect::<Vec<_>>());
+        assert_eq!(types, enumerations_of(fmu).iter().map(|e| e.name.to_string()).collect::<Vec<_>>());
         let de = &els.iter().find(|e| e.1 == "DefaultExperiment").unwrap().2;
         assert_eq!(de["startTime"], "0.2");
         assert_eq!(de["stopTime"], "2.25");
@@ -795,9 +864,9 @@ mod tests {
 
     #[test]
     fn enumeration_starts_and_bounds_are_items() {
-        for v in variables() {
+        for v in crate::variables() {
             if let VariableType::Enumeration(name) = v.var_type {
-                let e = enumerations().into_iter().find(|e| e.name == name).expect("declared type");
+                let e = crate::enumerations().into_iter().find(|e| e.name == name).expect("declared type");
                 let values: Vec<i32> = e.items.iter().map(|i| i.0).collect();
                 match v.start {
                     Some(Start::Integer(s)) => assert!(values.contains(&s), "{}: start {s}", v.name),
@@ -812,6 +881,8 @@ mod tests {
 
     #[test]
     fn xml_is_deterministic() {
-        assert_eq!(model_description_xml(), model_description_xml());
+        for fmu in Fmu::ALL {
+            assert_eq!(model_description_xml(fmu), model_description_xml(fmu));
+        }
     }
 }

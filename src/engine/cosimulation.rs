@@ -24,7 +24,7 @@ use std::borrow::Borrow;
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
-use model_description::{Causality, DynamicsKey, Key, Segment, VariableType, Variability};
+use model_description::{Causality, DynamicsKey, Fmu, Key, Segment, VariableType, Variability};
 
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics, FrictionLaw, Quaternion, SegmentKinematics, Vec3};
 use crate::dynamics::{DriveSample, DynamicsSnapshot, FootOutputs};
@@ -96,7 +96,7 @@ pub struct Engine {
     /// The FMU's `resources/` directory: relative `parameters.file` paths start here.
     resource_dir: Option<PathBuf>,
     // --- forward dynamics
-    /// The integrated chain (mode = dynamics), from `exit_initialization`.
+    /// The integrated chain (FootDynamics), from `exit_initialization`.
     pub(super) dynamics: Option<DynamicsMode>,
     /// Its outputs for the current point and inputs (with `result`).
     dynamics_outputs: Option<FootOutputs>,
@@ -111,12 +111,6 @@ pub struct Engine {
     /// before they are written): a master calls once per Jacobian column, and an allocation
     /// per call costs as much as answering it.
     pub(super) directional_scratch: (Vec<usize>, Vec<f64>),
-}
-
-impl Default for Engine {
-    fn default() -> Self {
-        Engine::new()
-    }
 }
 
 /// Number of the table's Real inputs (13 kinematic values per segment for the contact mode, then
@@ -179,9 +173,10 @@ pub fn segment_kinematics(
 }
 
 impl Engine {
-    pub fn new() -> Self {
+    /// An instance of FMU `fmu` (FootContact: the contact mode; FootDynamics: the forward dynamics).
+    pub fn new(fmu: Fmu) -> Self {
         Engine {
-            store: VariableStore::from_start_values(),
+            store: VariableStore::from_start_values(fmu),
             phase: SetPhase::Configuring,
             model: None,
             contact_state: ContactState::default(),
@@ -220,10 +215,11 @@ impl Engine {
         };
         let (dynamics, outputs_integrated) = match (&model, dynamics) {
             (Some(m), Some((snapshot, integrated))) => (Some(DynamicsMode::restored(&store, foot_model(&store, m.clone())?, snapshot)?), integrated),
-            (Some(_), None) if is_dynamics(&store) => return Err(EngineError::new("mode = dynamics but the state holds no dynamics state")),
+            (Some(_), None) if is_dynamics(&store) => return Err(EngineError::new("a FootDynamics state without the chain's state")),
             _ => (None, false),
         };
-        let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, coupling_history, time, stop_time, dynamics, ..Engine::new() };
+        let fmu = store.fmu();
+        let mut engine = Engine { store, phase, model, contact_state, input_slopes, step_mean, coupling_history, time, stop_time, dynamics, ..Engine::new(fmu) };
         if outputs_integrated {
             // As saved: the outputs of the last step's end, not re-attached to the inputs.
             engine.dynamics_outputs = Some(engine.dynamics.as_ref().expect("restored above").foot.outputs());
@@ -305,6 +301,9 @@ impl Engine {
         if is_dynamics(&self.store) {
             let sample = self.drive_sample()?;
             self.dynamics = Some(DynamicsMode::start(&self.store, foot_model(&self.store, model.clone())?, self.time, &sample)?);
+            // Outputs read during initialisation were the contact model's alone: the chain's
+            // are computed at the next read.
+            self.result_is_current = false;
         }
         self.model = Some(model);
         self.phase = SetPhase::Stepping;
@@ -772,7 +771,7 @@ impl Engine {
         let mobility = self.mobility.get(&self.store)?;
         if mobility.is_some() && is_dynamics(&self.store) {
             return Err(EngineError::new(
-                "coupling.mobility is set (not all zero) but mode = dynamics: the mobility coupling is for mode = contact, whose inputs are the segments' poses",
+                "coupling.mobility is set (not all zero, by a parameter file) but this is FootDynamics: the mobility coupling is FootContact's, whose inputs are the segments' poses",
             ));
         }
         Ok(mobility)
@@ -1044,7 +1043,7 @@ mod tests {
     }
 
     fn initialized() -> Engine {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.setup_experiment(0.0, None).unwrap();
         e.exit_initialization().unwrap();
         e
@@ -1065,7 +1064,7 @@ mod tests {
 
     #[test]
     fn a_tunable_change_that_breaks_the_model_is_undone() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_strings(&[vr("spheres.preset")], &["custom"]).unwrap();
         e.set_integers(&[vr("spheres.count")], &[1]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
@@ -1093,12 +1092,12 @@ mod tests {
 
     #[test]
     fn stop_time_bounds_the_steps() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
         e.do_step(0.0, 1.0).unwrap();
         assert!(e.do_step(1.0, 0.1).unwrap_err().message.contains("stopTime"));
-        assert!(Engine::new().setup_experiment(1.0, Some(0.5)).is_err());
+        assert!(Engine::new(Fmu::Contact).setup_experiment(1.0, Some(0.5)).is_err());
     }
 
     #[test]
@@ -1119,7 +1118,7 @@ mod tests {
     /// One point contact under the linear spring law without damping: F = k δ, so along a
     /// ramp of the penetration the force is a ramp too, and everything has a closed form.
     fn point_contact_on_a_linear_spring() -> Engine {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_integers(&[vr("contact.normal_law"), vr("contact.friction_law")], &[2, 1]).unwrap();
         e.set_reals(&[vr("normal.linear.damping")], &[0.0]).unwrap();
         e.set_strings(&[vr("spheres.preset")], &["custom"]).unwrap();
@@ -1168,7 +1167,7 @@ mod tests {
         let slope: Vec<f64> = (0..26).map(|i| (rows[k1][i + 1] - start[i]) / h).collect();
         let input_vrs: [u32; 26] = inputs().vrs[..26].try_into().unwrap(); // the contact mode's inputs
 
-        let model = contact_model(&VariableStore::from_start_values()).unwrap();
+        let model = contact_model(&VariableStore::from_start_values(Fmu::Contact)).unwrap();
         let mut e = initialized();
         let kinematics = |tau: f64| {
             let x: Vec<f64> = (0..26).map(|i| start[i] + slope[i] * tau).collect();
@@ -1211,7 +1210,7 @@ mod tests {
     #[test]
     fn anchor_sub_steps_follow_the_stick_range() {
         let run = |max_substep: f64| {
-            let mut e = Engine::new();
+            let mut e = Engine::new(Fmu::Contact);
             e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
             e.set_reals(
                 &[vr("cosimulation.max_substep"), vr("friction.elastic_anchor.stiffness"), vr("friction.elastic_anchor.damping")],
@@ -1238,7 +1237,7 @@ mod tests {
 
     #[test]
     fn friction_anchors_ride_on_the_belt() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
         e.set_reals(&[vr("floor.belt_velocity.x")], &[-0.001]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
@@ -1287,7 +1286,7 @@ mod tests {
         let b = parameter_file(&dir, "b.json", r#"{"parameters": {"normal.opensim.dissipation": 1.0}}"#);
         let (file, height, stiffness, dissipation) =
             (vr("parameters.file"), vr("floor.height"), vr("normal.opensim.stiffness"), vr("normal.opensim.dissipation"));
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_reals(&[stiffness], &[2e6]).unwrap(); // before the file
         e.set_strings(&[file], &[&a]).unwrap();
         assert_eq!(e.get_real(height).unwrap(), -0.007);
@@ -1317,7 +1316,7 @@ mod tests {
     fn a_bad_file_changes_nothing_and_names_itself() {
         let dir = std::env::temp_dir().join(format!("footcontact_engine_bad_file_{}", std::process::id()));
         let bad = parameter_file(&dir, "bad.json", r#"{"parameters": {"floor.height": -0.007, "sphere[2].radius": -1}}"#);
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         let err = e.set_strings(&[vr("parameters.file"), vr("spheres.preset")], &[&bad, "custom"]).unwrap_err();
         assert!(err.message.contains("bad.json") && err.message.contains("sphere[2].radius = -1"), "{}", err.message);
         assert_eq!(e.get_real(vr("floor.height")).unwrap(), 0.0);

@@ -442,6 +442,7 @@ pub fn contact_slopes(model: &ContactModel, kinematics: &FootKinematics, state: 
 mod tests {
     use super::*;
     use crate::engine::Engine;
+    use model_description::Fmu;
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -476,7 +477,7 @@ mod tests {
 
     #[test]
     fn the_cached_mobility_follows_every_change_of_an_entry() {
-        let mut store = VariableStore::from_start_values();
+        let mut store = VariableStore::from_start_values(Fmu::Contact);
         let mut cache = MobilityCache::default();
         assert_eq!(cache.get(&store).unwrap(), None);
         let diagonal = |i: usize| model_description::value_reference_of(Key::CouplingMobility(i, i));
@@ -491,7 +492,7 @@ mod tests {
 
     #[test]
     fn the_mobility_is_checked_as_a_whole_and_its_range_found() {
-        let mut store = VariableStore::from_start_values();
+        let mut store = VariableStore::from_start_values(Fmu::Contact);
         assert!(Mobility::from_store(&store).unwrap().is_none(), "all zero: no coupling");
         let w = vertical(2.0);
         for i in 0..MOBILITY_SIZE {
@@ -511,7 +512,7 @@ mod tests {
 
     #[test]
     fn a_bad_mobility_is_refused_where_it_is_used_and_the_refused_step_changes_nothing() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.setup_experiment(0.0, None).unwrap();
         // Entry by entry: each value is checked (finite, diagonal >= 0) when it is set...
         assert!(e.set_reals(&[vr("coupling.mobility[2,2]")], &[-1.0]).is_err());
@@ -536,7 +537,7 @@ mod tests {
     /// segment forces held over each 10 ms step, from 5 mm above the contact.
     fn foot_under_body_weight(coupled: bool) -> Vec<f64> {
         let (m, load, h) = (2.0, 700.0, 0.01);
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         if coupled {
             set_mobility(&mut e, &vertical(m)).unwrap();
         }

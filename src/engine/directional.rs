@@ -414,7 +414,7 @@ impl Engine {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use model_description::{output_depends_on_input, variables};
+    use model_description::{output_depends_on_input, variables, Fmu};
     use crate::engine::cosimulation::RestoredParts;
 
     fn vr(name: &str) -> u32 {
@@ -426,8 +426,8 @@ mod tests {
     #[test]
     fn dynamics_mode_derivatives_stay_inside_the_declared_dependencies() {
         for formulation in [1, 2] {
-            let mut e = Engine::new();
-            e.set_integers(&[vr("mode"), vr("dynamics.formulation")], &[2, formulation]).unwrap();
+            let mut e = Engine::new(Fmu::Dynamics);
+            e.set_integers(&[vr("dynamics.formulation")], &[formulation]).unwrap();
             e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
             e.setup_experiment(0.0, Some(1.0)).unwrap();
             e.exit_initialization().unwrap();
@@ -459,7 +459,7 @@ mod tests {
     #[test]
     fn reused_partials_follow_parameters_steps_and_state() {
         for law in [3, 4] {
-            let mut e = Engine::new();
+            let mut e = Engine::new(Fmu::Contact);
             e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
             e.setup_experiment(0.0, None).unwrap();
             e.exit_initialization().unwrap();

@@ -1,4 +1,4 @@
-//! The forward-dynamics mode (`mode = dynamics`, DESIGN §1.6): the engine side of
+//! The forward-dynamics mode (FootDynamics.fmu, DESIGN §1.6): the engine side of
 //! [`crate::dynamics`]. The chain is built from the `chain.*`, segment, `mtp.*` and
 //! `dynamics.*` parameters and the contact model of the contact parameters; the inputs are the
 //! knee point, shank orientation and ankle angle with their speeds (their input derivatives,
@@ -11,7 +11,7 @@
 //! differently from the extrapolation of the last step), then integrated to t + h. Outputs
 //! are those of the state at the end of the step; the step-averaged outputs (`*.mean_*`) are
 //! the impulse over the step / h, by the trapezoidal rule over the integrator's accepted steps.
-use model_description::{Axis, ChainBody, DynamicsKey, FormulationChoice, InertiaPart, Key, ModeChoice, QuaternionPart, Segment};
+use model_description::{Axis, ChainBody, DynamicsKey, Fmu, FormulationChoice, InertiaPart, Key, QuaternionPart, Segment};
 use nalgebra::Matrix3;
 
 use crate::contact::{ContactModel, SegmentKinematics, Vec3};
@@ -20,8 +20,9 @@ use crate::dynamics::{DynamicsSnapshot, unit_quaternion, ChainGeometry, DriveSam
 use super::outputs::Wrenches;
 use super::{EngineError, VariableStore};
 
+/// Whether the instance is a FootDynamics one (chosen at instantiation by the FMU's GUID).
 pub fn is_dynamics(store: &VariableStore) -> bool {
-    matches!(store.choice(Key::Mode), Ok(ModeChoice::Dynamics))
+    store.fmu() == Fmu::Dynamics
 }
 
 fn value(store: &VariableStore, key: DynamicsKey) -> f64 {
@@ -88,7 +89,7 @@ pub fn foot_model(store: &VariableStore, contact: ContactModel) -> Result<FootMo
             FormulationChoice::Minimal => Formulation::Minimal,
         },
     };
-    FootModel::new(parameters, contact).map_err(|e| EngineError::new(format!("mode = dynamics: {}", e.message)))
+    FootModel::new(parameters, contact).map_err(|e| EngineError::new(format!("FootDynamics: {}", e.message)))
 }
 
 /// Number of driving inputs: knee position and velocity, shank orientation (w, x, y, z) and
@@ -123,7 +124,7 @@ pub struct DynamicsMode {
 }
 
 fn engine_error(e: crate::dynamics::DynamicsError) -> EngineError {
-    EngineError::new(format!("mode = dynamics: {}", e.message))
+    EngineError::new(format!("FootDynamics: {}", e.message))
 }
 
 impl DynamicsMode {
@@ -255,7 +256,7 @@ pub fn output_real(key: DynamicsKey, o: &FootOutputs) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::super::{saved_state, Engine};
-    use model_description::{Choice, ModeChoice};
+    use model_description::Fmu;
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -263,8 +264,7 @@ mod tests {
 
     /// An engine in dynamics mode: shank upright, hindfoot sole just on the floor, toes bent.
     fn dynamics_engine() -> Engine {
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode")], &[ModeChoice::Dynamics.code()]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -311,8 +311,8 @@ mod tests {
     fn the_elastic_anchor_law_is_carried_in_the_state() {
         // The stateful friction law in the dynamics mode: its anchors are part of the FMU state,
         // so a restored copy continues bit-identically.
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode"), vr("contact.friction_law")], &[ModeChoice::Dynamics.code(), 4]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.05]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -334,8 +334,8 @@ mod tests {
             assert_eq!(e.get_real(vr(name)).unwrap().to_bits(), copy.get_real(vr(name)).unwrap().to_bits(), "{name}");
         }
         // The natural coordinates take the stateless laws only, and say so.
-        let mut n = Engine::new();
-        n.set_integers(&[vr("mode"), vr("contact.friction_law"), vr("dynamics.formulation")], &[ModeChoice::Dynamics.code(), 4, 2]).unwrap();
+        let mut n = Engine::new(Fmu::Dynamics);
+        n.set_integers(&[vr("contact.friction_law"), vr("dynamics.formulation")], &[4, 2]).unwrap();
         n.setup_experiment(0.0, None).unwrap();
         let message = n.exit_initialization().unwrap_err().message;
         assert!(message.contains("elastic-anchor"), "{message}");
@@ -458,9 +458,30 @@ mod tests {
     }
 
     #[test]
+    fn outputs_read_during_initialisation_are_followed_by_the_chains() {
+        // A master that reads the outputs in initialisation mode (libcosim does) and after it.
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y")], &[0.3, 0.54]).unwrap();
+        e.setup_experiment(0.0, Some(1.0)).unwrap();
+        let before = e.get_real(vr("grf.force.y")).unwrap();
+        e.exit_initialization().unwrap();
+        assert_eq!(e.get_real(vr("mtp.angle")).unwrap(), 0.3);
+        assert_eq!(e.get_real(vr("grf.force.y")).unwrap().to_bits(), dynamics_engine_at(0.54).get_real(vr("grf.force.y")).unwrap().to_bits());
+        assert!(before.is_finite());
+    }
+
+    /// As [`dynamics_engine`] with the knee at height `knee_y`, at rest, outputs not read before.
+    fn dynamics_engine_at(knee_y: f64) -> Engine {
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y")], &[0.3, knee_y]).unwrap();
+        e.setup_experiment(0.0, Some(1.0)).unwrap();
+        e.exit_initialization().unwrap();
+        e
+    }
+
+    #[test]
     fn bad_chain_parameters_and_inputs_are_named() {
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode")], &[ModeChoice::Dynamics.code()]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
         e.set_reals(&[vr("chain.mtp_axis.x")], &[1.0]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
         let message = e.exit_initialization().unwrap_err().message;
@@ -471,7 +492,7 @@ mod tests {
         let message = e.do_step(0.0, 0.001).unwrap_err().message;
         assert!(message.contains("shank.orientation"), "{message}");
         // The contact mode's dynamics outputs read 0.
-        let mut c = Engine::new();
+        let mut c = Engine::new(Fmu::Contact);
         c.setup_experiment(0.0, None).unwrap();
         c.exit_initialization().unwrap();
         assert_eq!(c.get_real(vr("mtp.angle")).unwrap(), 0.0);

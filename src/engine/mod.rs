@@ -22,23 +22,25 @@ pub use outputs::{output_real, Wrenches};
 pub use parameter_file::{parameter_value, ParameterFile};
 pub use variables::{ParameterValue, SetPhase, VariableStore};
 
+use model_description::Fmu;
+
 use crate::contact::ContactModel;
 
-/// The FMU's parameters with their start values, for building the same contact model the FMU
-/// builds, without the FMU.
+/// FootContact's parameters with their start values, for building the same contact model the
+/// FMU builds, without the FMU.
 #[derive(Debug, Clone)]
 pub struct ParameterSet(VariableStore);
 
 impl ParameterSet {
     pub fn from_start_values() -> Self {
-        ParameterSet(VariableStore::from_start_values())
+        ParameterSet(VariableStore::from_start_values(Fmu::Contact))
     }
 
     /// The start values overridden by a parameter file (the FMU's `parameters.file`; here the
     /// path is used as given). Parameters set afterwards take precedence, as in the FMU.
     pub fn from_file(path: &std::path::Path) -> Result<Self, EngineError> {
         let file = ParameterFile::load(path)?;
-        let mut store = VariableStore::from_start_values();
+        let mut store = VariableStore::from_start_values(Fmu::Contact);
         store.set_by_name("parameters.file", &ParameterValue::String(path.display().to_string()))?;
         store.apply_parameter_file(&file.values);
         Ok(ParameterSet(store))

@@ -98,7 +98,9 @@ pub fn parameter_value(name: &str, json: &serde_json::Value) -> Result<(u32, Par
     }
     let value = typed_value(v, json).map_err(|why| format!("{name} = {} {why}", json_text(json)))?;
     let vr = v.value_reference;
-    let checker = VariableStore::from_start_values();
+    // A file may name the parameters of either FMU (a foot type sets the contact and the MTP
+    // joint); the type and range checks are the same in both.
+    let checker = VariableStore::from_start_values(model_description::Fmu::Dynamics);
     let phase = SetPhase::Configuring;
     let checked = match &value {
         ParameterValue::Real(x) => checker.check_real(vr, *x, phase),

@@ -15,7 +15,7 @@
 //! | 10 | 1 | lifecycle tag of the caller (the `fmi2` layer stores its state-machine state) |
 //! | 11 | 1 | reserved, 0 |
 //! | 12 | 4 | body length L |
-//! | 16 | 38 | GUID of the variable table, ASCII (`{…}`): values are stored in table order |
+//! | 16 | 38 | GUID of the instance's FMU (FootContact or FootDynamics), ASCII (`{…}`): values are stored in table order |
 //! | 54 | L | body: [`Body`] in postcard encoding (serde) |
 //! | 54 + L | 4 | CRC-32 (IEEE) of bytes 0 .. 54 + L |
 //!
@@ -42,6 +42,7 @@
 //! of an existing part changes (a field added to a saved type, in the physics crate too); then
 //! the decoder refuses other versions with a message naming both.
 
+use model_description::Fmu;
 use serde::{Deserialize, Serialize};
 
 use crate::contact::{Anchor, ContactState, MAX_SPHERES};
@@ -104,9 +105,11 @@ struct ContactModeState {
     in_contact: u32,
 }
 
-fn guid() -> &'static str {
-    static GUID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    GUID.get_or_init(model_description::guid)
+/// The GUID of FMU `fmu`: a state is tagged with its instance's, so it is restored only into
+/// an instance of the same FMU.
+fn guid(fmu: Fmu) -> &'static str {
+    static GUIDS: std::sync::OnceLock<[String; 2]> = std::sync::OnceLock::new();
+    &GUIDS.get_or_init(|| Fmu::ALL.map(model_description::guid))[fmu as usize]
 }
 
 fn error(message: impl Into<String>) -> EngineError {
@@ -139,15 +142,17 @@ pub fn encode(engine: &Engine, lifecycle: u8) -> Vec<u8> {
     bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     bytes.extend_from_slice(&[lifecycle, 0]);
     bytes.extend_from_slice(&(body.len() as u32).to_le_bytes());
-    debug_assert_eq!(guid().len(), GUID_LEN);
-    bytes.extend_from_slice(guid().as_bytes());
+    let guid = guid(engine.store.fmu());
+    debug_assert_eq!(guid.len(), GUID_LEN);
+    bytes.extend_from_slice(guid.as_bytes());
     bytes.extend_from_slice(&body);
     let crc = crc32fast::hash(&bytes);
     bytes.extend_from_slice(&crc.to_le_bytes());
     bytes
 }
 
-/// The engine and lifecycle tag saved in `bytes`; every defect is an error naming it.
+/// The engine (of the FMU whose GUID the state carries) and lifecycle tag saved in `bytes`;
+/// every defect is an error naming it.
 pub fn decode(bytes: &[u8]) -> Result<(Engine, u8), EngineError> {
     let minimum = HEADER_LEN + CRC_LEN;
     if bytes.len() < minimum {
@@ -177,14 +182,18 @@ pub fn decode(bytes: &[u8]) -> Result<(Engine, u8), EngineError> {
         return Err(error(format!("checksum mismatch (stored {stored:08x}, computed {computed:08x}): the bytes are corrupted")));
     }
     let saved_guid = String::from_utf8_lossy(&bytes[16..HEADER_LEN]);
-    if saved_guid != guid() {
-        return Err(error(format!("saved by a FootContact build with GUID {saved_guid}, this one is {}", guid())));
-    }
+    let Some(fmu) = Fmu::ALL.into_iter().find(|&f| saved_guid == guid(f)) else {
+        return Err(error(format!(
+            "saved by a build with GUID {saved_guid}; this one's are {} (FootContact) and {} (FootDynamics)",
+            guid(Fmu::Contact),
+            guid(Fmu::Dynamics)
+        )));
+    };
     let body: Body = postcard::from_bytes(&framed[HEADER_LEN..]).map_err(|e| error(format!("the body does not decode: {e}")))?;
-    Ok((engine_from(body)?, lifecycle))
+    Ok((engine_from(fmu, body)?, lifecycle))
 }
 
-fn engine_from(body: Body) -> Result<Engine, EngineError> {
+fn engine_from(fmu: Fmu, body: Body) -> Result<Engine, EngineError> {
     let Body { common, mode } = body;
     let (contact, chain) = match mode {
         Mode::Contact(contact) => (contact, None),
@@ -193,7 +202,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
     if chain.as_ref().is_some_and(|(snapshot, _)| !snapshot.is_finite()) {
         return Err(error("a value of the dynamics state is not finite"));
     }
-    let store = VariableStore::from_stored_values(&common.values).map_err(|e| error(e.message))?;
+    let store = VariableStore::from_stored_values(fmu, &common.values).map_err(|e| error(e.message))?;
     let input_slopes: [f64; INPUT_COUNT] = common
         .input_slopes
         .try_into()
@@ -248,7 +257,7 @@ fn engine_from(body: Body) -> Result<Engine, EngineError> {
 mod tests {
     use super::*;
     use crate::dynamics::{Coordinates, State};
-    use model_description::{Choice, FormulationChoice, ModeChoice};
+    use model_description::{Choice, Fmu, FormulationChoice};
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -256,7 +265,7 @@ mod tests {
 
     /// An engine stepped into contact with the anchor law, with slopes set.
     fn stepped() -> Engine {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
         e.setup_experiment(0.0, Some(3.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -289,7 +298,7 @@ mod tests {
     /// bit-identically.
     #[test]
     fn a_coupled_instance_continues_identically_after_a_round_trip() {
-        let mut original = Engine::new();
+        let mut original = Engine::new(Fmu::Contact);
         let mobility: Vec<u32> = ["coupling.mobility[2,2]", "coupling.mobility[2,8]", "coupling.mobility[8,8]"].map(vr).to_vec();
         original.set_reals(&mobility, &[0.5, 0.5, 0.5]).unwrap();
         original.setup_experiment(0.0, None).unwrap();
@@ -380,8 +389,8 @@ mod tests {
 
     /// An engine in dynamics mode in the given formulation, one step in.
     fn dynamics(formulation: FormulationChoice) -> Engine {
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode"), vr("dynamics.formulation")], &[ModeChoice::Dynamics.code(), formulation.code()]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_integers(&[vr("dynamics.formulation")], &[formulation.code()]).unwrap();
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();

@@ -4,7 +4,7 @@
 
 use std::borrow::Borrow;
 
-use model_description::{value_reference_of, variables, Causality, Choice, Key, Start, Variability, Variable, VariableType};
+use model_description::{value_reference_of, variables, Causality, Choice, Fmu, Key, Start, Variability, Variable, VariableType};
 
 use super::EngineError;
 
@@ -31,6 +31,8 @@ impl ParameterValue {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct VariableStore {
+    /// The FMU of the instance: what it computes and which variables it declares.
+    fmu: Fmu,
     reals: Vec<f64>,
     integers: Vec<i32>,
     booleans: Vec<bool>,
@@ -102,9 +104,11 @@ fn check_bounds(v: &Variable, value: f64) -> Result<(), EngineError> {
 }
 
 impl VariableStore {
-    pub fn from_start_values() -> Self {
+    /// The store of an instance of FMU `fmu` (every variable of the table at its start value).
+    pub fn from_start_values(fmu: Fmu) -> Self {
         let n = variables().len();
         let mut store = VariableStore {
+            fmu,
             reals: vec![0.0; n],
             integers: vec![0; n],
             booleans: vec![false; n],
@@ -122,6 +126,22 @@ impl VariableStore {
             }
         }
         store
+    }
+
+    /// The FMU this store is an instance of.
+    pub fn fmu(&self) -> Fmu {
+        self.fmu
+    }
+
+    /// The variable with value reference `vr` if this instance's FMU declares it; otherwise an
+    /// error naming it and the FMU (the other FMU's variables are in the table, not here).
+    pub fn declared(&self, vr: u32) -> Result<&'static Variable, EngineError> {
+        let v = variable(vr)?;
+        if v.is_in(self.fmu) {
+            Ok(v)
+        } else {
+            Err(EngineError::new(format!("value reference {vr} ({}) is not a variable of {}", v.name, self.fmu.model_identifier())))
+        }
     }
 
     /// Checks a Real value without storing it; returns the variable.
@@ -196,7 +216,7 @@ impl VariableStore {
     /// Applies a parameter file's values (none: no file): every parameter not set individually
     /// gets its start value, then the file's value. Individually set parameters keep theirs.
     pub(crate) fn apply_parameter_file(&mut self, file_values: &[(u32, ParameterValue)]) {
-        let start = VariableStore::from_start_values();
+        let start = VariableStore::from_start_values(self.fmu);
         for v in variables().iter().filter(|v| v.is_parameter()) {
             let i = v.value_reference as usize;
             if !self.explicit[i] {
@@ -281,8 +301,8 @@ impl VariableStore {
 
     /// The store holding `values` (see [`VariableStore::stored_values`]), each value checked as
     /// if it were set before initialization: counts, finiteness, bounds, enumeration items.
-    pub(crate) fn from_stored_values(values: &StoredValues) -> Result<Self, EngineError> {
-        let mut store = VariableStore::from_start_values();
+    pub(crate) fn from_stored_values(fmu: Fmu, values: &StoredValues) -> Result<Self, EngineError> {
+        let mut store = VariableStore::from_start_values(fmu);
         let (mut r, mut n, mut b, mut s) = (values.reals.iter(), values.integers.iter(), values.booleans.iter(), values.strings.iter());
         let short = |kind: &str| EngineError::new(format!("the state holds fewer {kind} values than this FMU's parameters and inputs"));
         for v in variables().iter().filter(|v| v.causality != Causality::Output) {

@@ -4,7 +4,7 @@
 use std::ffi::{CStr, CString};
 use std::path::PathBuf;
 
-use model_description::LogCategory;
+use model_description::{Fmu, LogCategory};
 
 use crate::engine::Engine;
 
@@ -14,6 +14,8 @@ use super::types::{Fmi2CallbackFunctions, Fmi2Status};
 
 pub struct Component {
     pub instance_name: String,
+    /// The FMU the host instantiated (by its GUID): FootContact or FootDynamics.
+    pub fmu: Fmu,
     instance_name_c: CString,
     callbacks: Fmi2CallbackFunctions,
     /// The categories switched on (all or none from `loggingOn` at instantiation, then by
@@ -32,16 +34,17 @@ impl Component {
         instance_name: &str,
         callbacks: Fmi2CallbackFunctions,
         logging_on: bool,
-        resource_dir: Option<PathBuf>,
+        fmu: Fmu,
     ) -> Component {
         Component {
             instance_name: instance_name.to_string(),
+            fmu,
             instance_name_c: c_string(instance_name),
             callbacks,
             enabled_categories: if logging_on { declared_categories() } else { Vec::new() },
             state: State::Instantiated,
-            engine: Engine::new(),
-            resource_dir,
+            engine: Engine::new(fmu),
+            resource_dir: None,
             string_values: Vec::new(),
             saved_states: SavedStates::default(),
         }

@@ -26,13 +26,19 @@ use state_machine::{
     STATUS_QUERY, STEPPED, STEP_COMPLETE,
 };
 use fmu_state::SavedState;
-use model_description::LogCategory;
+use model_description::{Fmu, LogCategory};
 use types::*;
 
 pub use resource_uri::resource_path;
 
-/// The GUID of the variable table this binary was built from (see build.rs).
-pub const GUID: &str = env!("FOOTCONTACT_GUID");
+/// The GUIDs of the two FMUs this binary serves (see build.rs): the one a host passes to
+/// `fmi2Instantiate` says which FMU the instance is.
+pub const GUIDS: [(Fmu, &str); 2] = [(Fmu::Contact, env!("FOOTCONTACT_GUID")), (Fmu::Dynamics, env!("FOOTDYNAMICS_GUID"))];
+
+/// The GUID of `fmu` in this binary.
+pub fn guid(fmu: Fmu) -> &'static str {
+    GUIDS.iter().find(|(f, _)| *f == fmu).map(|(_, g)| *g).expect("both FMUs have a GUID")
+}
 
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     payload
@@ -119,6 +125,12 @@ fn out_value<'a, T>(ptr: *mut T, what: &str) -> Result<&'a mut T, String> {
     output_slice(ptr, 1, what).map(|s| &mut s[0])
 }
 
+/// Refuses, before anything is changed, a value reference the instance's FMU does not declare
+/// (the other FMU's variables share the binary's table, not the instance's interface).
+fn declared(comp: &Component, vrs: &[Fmi2ValueReference]) -> Result<(), String> {
+    vrs.iter().try_for_each(|&vr| comp.engine.variables().declared(vr).map(|_| ()).map_err(|e| e.message))
+}
+
 // ---------------------------------------------------------------- inquiry and logging
 
 #[no_mangle]
@@ -169,7 +181,10 @@ pub extern "C" fn fmi2Instantiate(
         // SAFETY: checked non-NULL; the standard requires a valid fmi2CallbackFunctions.
         let callbacks = unsafe { *functions };
         let name = from_c(instance_name);
-        let comp = Component::new(name.as_deref().unwrap_or(""), callbacks, logging_on != FMI2_FALSE, None);
+        let guid = from_c(fmu_guid).unwrap_or_default();
+        // A refused instance still needs a component to log through (it is then dropped).
+        let fmu = GUIDS.iter().find(|(_, g)| *g == guid).map(|(f, _)| *f);
+        let comp = Component::new(name.as_deref().unwrap_or(""), callbacks, logging_on != FMI2_FALSE, fmu.unwrap_or(Fmu::Contact));
         let Some(_) = name else {
             comp.log_error("fmi2Instantiate: instanceName is NULL");
             return std::ptr::null_mut();
@@ -180,10 +195,10 @@ pub extern "C" fn fmi2Instantiate(
             ));
             return std::ptr::null_mut();
         }
-        let guid = from_c(fmu_guid).unwrap_or_default();
-        if guid != GUID {
+        if fmu.is_none() {
+            let [(_, contact), (_, dynamics)] = GUIDS;
             comp.log_error(&format!(
-                "fmi2Instantiate: fmuGUID = \"{guid}\" does not match this binary's GUID {GUID} (modelDescription.xml and binary are from different builds)"
+                "fmi2Instantiate: fmuGUID = \"{guid}\" does not match this binary's GUIDs, {contact} (FootContact) and {dynamics} (FootDynamics): modelDescription.xml and binary are from different builds"
             ));
             return std::ptr::null_mut();
         }
@@ -201,7 +216,7 @@ pub extern "C" fn fmi2Instantiate(
                 Err(message) => comp.log(Fmi2Status::Warning, LogCategory::StatusWarning.name(), &format!("fmi2Instantiate: {message}")),
             },
         }
-        comp.log_call(|| format!("fmi2Instantiate: instance \"{}\"", comp.instance_name));
+        comp.log_call(|| format!("fmi2Instantiate: instance \"{}\" of {}", comp.instance_name, comp.fmu.model_identifier()));
         Box::into_raw(Box::new(comp)) as Fmi2Component
     }))
     .unwrap_or(std::ptr::null_mut())
@@ -274,7 +289,7 @@ pub extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
     guarded(c, "fmi2Reset", ANY_BUT_FATAL, |comp| {
         // As if just instantiated: every variable at its start value, time 0, no contact state.
         // The host's logging choices and the FMU states it holds are the host's, and stay.
-        comp.engine = crate::engine::Engine::new();
+        comp.engine = crate::engine::Engine::new(comp.fmu);
         comp.engine.set_resource_dir(comp.resource_dir.clone());
         comp.string_values.clear();
         comp.state = State::Instantiated;
@@ -289,6 +304,7 @@ pub extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
 pub extern "C" fn fmi2GetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *mut Fmi2Real) -> Fmi2Status {
     guarded(c, "fmi2GetReal", GETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = output_slice(value, nvr, "value")?;
         for (out, &r) in values.iter_mut().zip(vrs) {
             *out = comp.engine.get_real(r).map_err(|e| e.message)?;
@@ -301,6 +317,7 @@ pub extern "C" fn fmi2GetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, n
 pub extern "C" fn fmi2GetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *mut Fmi2Integer) -> Fmi2Status {
     guarded(c, "fmi2GetInteger", GETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = output_slice(value, nvr, "value")?;
         for (out, &r) in values.iter_mut().zip(vrs) {
             *out = comp.engine.get_integer(r).map_err(|e| e.message)?;
@@ -313,6 +330,7 @@ pub extern "C" fn fmi2GetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference
 pub extern "C" fn fmi2GetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *mut Fmi2Boolean) -> Fmi2Status {
     guarded(c, "fmi2GetBoolean", GETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = output_slice(value, nvr, "value")?;
         for (out, &r) in values.iter_mut().zip(vrs) {
             *out = if comp.engine.get_boolean(r).map_err(|e| e.message)? { FMI2_TRUE } else { FMI2_FALSE };
@@ -325,6 +343,7 @@ pub extern "C" fn fmi2GetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference
 pub extern "C" fn fmi2GetString(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *mut Fmi2String) -> Fmi2Status {
     guarded(c, "fmi2GetString", GETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = output_slice(value, nvr, "value")?;
         let strings = vrs
             .iter()
@@ -342,6 +361,7 @@ pub extern "C" fn fmi2GetString(c: Fmi2Component, vr: *const Fmi2ValueReference,
 pub extern "C" fn fmi2SetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *const Fmi2Real) -> Fmi2Status {
     guarded(c, "fmi2SetReal", SETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = input_slice(value, nvr, "value")?;
         comp.engine.set_reals(vrs, values).map_err(|e| e.message)?;
         Ok(Fmi2Status::Ok)
@@ -352,6 +372,7 @@ pub extern "C" fn fmi2SetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, n
 pub extern "C" fn fmi2SetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *const Fmi2Integer) -> Fmi2Status {
     guarded(c, "fmi2SetInteger", SETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = input_slice(value, nvr, "value")?;
         comp.engine.set_integers(vrs, values).map_err(|e| e.message)?;
         Ok(Fmi2Status::Ok)
@@ -362,6 +383,7 @@ pub extern "C" fn fmi2SetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference
 pub extern "C" fn fmi2SetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *const Fmi2Boolean) -> Fmi2Status {
     guarded(c, "fmi2SetBoolean", SETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values: Vec<bool> = input_slice(value, nvr, "value")?.iter().map(|&b| b != FMI2_FALSE).collect();
         comp.engine.set_booleans(vrs, &values).map_err(|e| e.message)?;
         Ok(Fmi2Status::Ok)
@@ -372,6 +394,7 @@ pub extern "C" fn fmi2SetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference
 pub extern "C" fn fmi2SetString(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *const Fmi2String) -> Fmi2Status {
     guarded(c, "fmi2SetString", SETTABLE, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let values = input_slice(value, nvr, "value")?
             .iter()
             .enumerate()
@@ -456,6 +479,10 @@ pub extern "C" fn fmi2DeSerializeFMUstate(c: Fmi2Component, bytes: *const Fmi2By
         let slot = out_value(state, "FMUstate")?;
         let input = input_slice(bytes as *const u8, size, "serializedState")?;
         let saved = SavedState::from_bytes(input)?;
+        let fmu = saved.engine.variables().fmu();
+        if fmu != comp.fmu {
+            return Err(format!("the state is one of {}, this instance is {}", fmu.model_identifier(), comp.fmu.model_identifier()));
+        }
         *slot = comp.saved_states.insert(saved);
         Ok(Fmi2Status::Ok)
     })
@@ -474,6 +501,8 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
     guarded(c, "fmi2GetDirectionalDerivative", GETTABLE, |comp| {
         let unknowns = input_slice(unknown, n_unknown, "vUnknown_ref")?;
         let knowns = input_slice(known, n_known, "vKnown_ref")?;
+        declared(comp, unknowns)?;
+        declared(comp, knowns)?;
         let seed = input_slice(dv_known, n_known, "dvKnown")?;
         let values = output_slice(dv_unknown, n_unknown, "dvUnknown")?;
         comp.engine.directional_derivative(unknowns, knowns, seed, values).map_err(|e| e.message)?;
@@ -493,6 +522,7 @@ pub extern "C" fn fmi2SetRealInputDerivatives(
 ) -> Fmi2Status {
     guarded(c, "fmi2SetRealInputDerivatives", INPUT_DERIVATIVES, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let orders = input_slice(order, nvr, "order")?;
         let values = input_slice(value, nvr, "value")?;
         comp.engine.set_input_derivatives(vrs, orders, values).map_err(|e| e.message)?;
@@ -510,6 +540,7 @@ pub extern "C" fn fmi2GetRealOutputDerivatives(
 ) -> Fmi2Status {
     guarded(c, "fmi2GetRealOutputDerivatives", OUTPUT_DERIVATIVES, |comp| {
         let vrs = input_slice(vr, nvr, "vr")?;
+        declared(comp, vrs)?;
         let orders = input_slice(order, nvr, "order")?;
         let values = output_slice(value, nvr, "value")?;
         comp.engine.output_derivatives(vrs, orders, values).map_err(|e| e.message)?;

@@ -1,5 +1,5 @@
-//! Shared by the integration tests: the built FMU, loaded through the test host, and the
-//! bundled walking trial.
+//! Shared by the integration tests: the built FMUs (FootContact and FootDynamics), loaded
+//! through the test host, and the bundled walking trial.
 #![allow(dead_code)]
 
 pub mod oracle;
@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use fmi2_host::{unpack_fmu, FmuLibrary, Instance};
+pub use model_description::Fmu;
 
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -16,17 +17,22 @@ pub fn workspace_root() -> PathBuf {
 /// The unpacked `target/fmu/FootContact.fmu`, built by `fmu_build` if it is not there yet
 /// (the README's test command builds it first).
 pub fn unpacked_fmu() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
+    unpacked(Fmu::Contact)
+}
+
+/// The unpacked `target/fmu/<FMU>.fmu` (FootContact or FootDynamics), built if missing.
+pub fn unpacked(fmu: Fmu) -> &'static Path {
+    static DIRS: [OnceLock<PathBuf>; 2] = [OnceLock::new(), OnceLock::new()];
+    DIRS[fmu as usize].get_or_init(|| {
         static BUILD: Mutex<()> = Mutex::new(());
         let _guard = BUILD.lock().unwrap();
         let root = workspace_root();
-        let fmu = fmu_build::fmu_path(&root);
-        if !fmu.exists() {
-            fmu_build::build_fmu(&root).expect("building the FMU");
+        let path = fmu_build::fmu_path(&root, fmu);
+        if !path.exists() {
+            fmu_build::build_fmu(&root).expect("building the FMUs");
         }
-        let dest = std::env::temp_dir().join(format!("footcontact-tests-{}-{}", std::process::id(), rand_suffix()));
-        unpack_fmu(&fmu, &dest).expect("unpacking the FMU")
+        let dest = std::env::temp_dir().join(format!("{}-tests-{}-{}", fmu.model_identifier(), std::process::id(), rand_suffix()));
+        unpack_fmu(&path, &dest).expect("unpacking the FMU")
     })
 }
 
@@ -35,21 +41,37 @@ fn rand_suffix() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
-/// The binary of this platform in the FMU (`FootContact.so`, or `FootContact.dll` on Windows).
+/// The binary of this platform in FootContact.fmu (`FootContact.so`, or `FootContact.dll` on Windows).
 pub fn so_path() -> PathBuf {
-    fmi2_host::library_path(unpacked_fmu(), model_description::MODEL_IDENTIFIER)
+    so_path_of(Fmu::Contact)
+}
+
+/// The binary of this platform in FMU `fmu` (`<id>.so`, or `<id>.dll` on Windows).
+pub fn so_path_of(fmu: Fmu) -> PathBuf {
+    fmi2_host::library_path(unpacked(fmu), fmu.model_identifier())
 }
 
 pub fn library() -> Arc<FmuLibrary> {
-    Arc::new(FmuLibrary::load(&so_path()).expect("loading the FMU's binary"))
+    library_of(Fmu::Contact)
 }
 
+pub fn library_of(fmu: Fmu) -> Arc<FmuLibrary> {
+    Arc::new(FmuLibrary::load(&so_path_of(fmu)).expect("loading the FMU's binary"))
+}
+
+/// FootContact's GUID.
 pub fn guid() -> String {
-    model_description::guid()
+    model_description::guid(Fmu::Contact)
 }
 
+/// A FootContact instance.
 pub fn instantiate(lib: &Arc<FmuLibrary>, name: &str) -> Instance {
-    Instance::instantiate(lib, name, &guid(), None, false, false).expect("fmi2Instantiate")
+    instantiate_fmu(lib, Fmu::Contact, name)
+}
+
+/// An instance of FMU `fmu` (by its GUID) from `lib`.
+pub fn instantiate_fmu(lib: &Arc<FmuLibrary>, fmu: Fmu, name: &str) -> Instance {
+    Instance::instantiate(lib, name, &model_description::guid(fmu), None, false, false).expect("fmi2Instantiate")
 }
 
 pub fn vr(name: &str) -> u32 {

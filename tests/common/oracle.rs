@@ -495,8 +495,10 @@ fn vr_of(name: &str) -> u32 {
     model_description::value_reference(name).unwrap_or_else(|| panic!("no variable {name}"))
 }
 
+/// The variable of FootContact (the FMU this model is of) with value reference `vr`; None for
+/// any other (FootDynamics' variables are refused like unknown value references).
 fn var(vr: u32) -> Option<&'static model_description::Variable> {
-    variables().get(vr as usize)
+    variables().get(vr as usize).filter(|v| v.is_in(model_description::Fmu::Contact))
 }
 
 /// The step-averaged outputs (`grf.mean_force.x`, ...): the table's discrete Real outputs.

@@ -1,8 +1,9 @@
-"""Session fixtures: the built FMU, its model description, an extracted copy for FMU2Slave, the
-bundled walking trial, and the Rust library's own evaluation of the trial (`footcontact direct`).
+"""Session fixtures: the built FMUs (FootContact.fmu; FootDynamics.fmu as `dynamics_fmu_path`),
+their model descriptions, extracted copies for FMU2Slave, the bundled walking trial, and the Rust
+library's own evaluation of the trial (`footcontact direct`).
 
-Build everything first with `bash tests/run_all.sh` (it builds target/fmu/FootContact.fmu and
-target/release/footcontact, then runs these tests).
+Build everything first with `bash tests/run_all.sh` (it builds target/fmu/FootContact.fmu,
+target/fmu/FootDynamics.fmu and target/release/footcontact, then runs these tests).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from footcontact_testlib import (
     N_SAMPLES,
     ROOT,
     cli_file,
+    dynamics_fmu_file,
     fmu_file,
     read_csv_columns,
     trial_input_signal,
@@ -24,9 +26,7 @@ from footcontact_testlib import (
 )
 
 
-@pytest.fixture(scope="session")
-def fmu_path():
-    path = fmu_file()
+def _built(path):
     if not path.is_file():
         pytest.fail(
             f"{path} is missing: build it and run the tests with `bash tests/run_all.sh` "
@@ -34,6 +34,18 @@ def fmu_path():
             pytrace=False,
         )
     return str(path)
+
+
+@pytest.fixture(scope="session")
+def fmu_path():
+    """FootContact.fmu."""
+    return _built(fmu_file())
+
+
+@pytest.fixture(scope="session")
+def dynamics_fmu_path():
+    """FootDynamics.fmu."""
+    return _built(dynamics_fmu_file())
 
 
 @pytest.fixture(scope="session")
@@ -54,8 +66,14 @@ def variables(model_description):
 
 @pytest.fixture(scope="session")
 def unzipdir(fmu_path, tmp_path_factory):
-    """The FMU extracted once, for FMU2Slave instances."""
+    """FootContact.fmu extracted once, for FMU2Slave instances."""
     return fmpy.extract(fmu_path, unzipdir=str(tmp_path_factory.mktemp("FootContact.fmu")))
+
+
+@pytest.fixture(scope="session")
+def dynamics_unzipdir(dynamics_fmu_path, tmp_path_factory):
+    """FootDynamics.fmu extracted once, for FMU2Slave instances."""
+    return fmpy.extract(dynamics_fmu_path, unzipdir=str(tmp_path_factory.mktemp("FootDynamics.fmu")))
 
 
 @pytest.fixture(scope="session")

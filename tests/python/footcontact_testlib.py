@@ -29,7 +29,13 @@ def target_dir() -> Path:
 
 
 def fmu_file() -> Path:
+    """FootContact.fmu (the contact mode)."""
     return Path(os.environ.get("FOOTCONTACT_FMU", target_dir() / "fmu" / "FootContact.fmu"))
+
+
+def dynamics_fmu_file() -> Path:
+    """FootDynamics.fmu (the forward dynamics), next to FootContact.fmu."""
+    return Path(os.environ.get("FOOTDYNAMICS_FMU", fmu_file().with_name("FootDynamics.fmu")))
 
 
 def cli_file() -> Path:

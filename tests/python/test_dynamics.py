@@ -1,5 +1,5 @@
-"""The forward-dynamics mode (mode = dynamics) through FMPy: validation, the bundled trial's
-shank driving the paper's model, and the FMU state round trip."""
+"""FootDynamics.fmu (the forward dynamics) through FMPy: validation, the bundled trial's shank
+driving the paper's model, and the FMU state round trip."""
 import numpy as np
 import pytest
 from fmpy import read_model_description
@@ -36,7 +36,7 @@ def start(fmu_path, unzipped, start_time, formulation=1):
     fmu.instantiate()
     fmu.setupExperiment(startTime=start_time)
     fmu.enterInitializationMode()
-    fmu.setInteger([vr['mode'], vr['dynamics.formulation']], [2, formulation])
+    fmu.setInteger([vr['dynamics.formulation']], [formulation])
     for name, value in PAPER.items():
         if isinstance(value, str):
             fmu.setString([vr[name]], [value])
@@ -58,9 +58,9 @@ def set_inputs(fmu, vr, shank, k):
     fmu.setReal(names, values)
 
 
-def test_dynamics_mode_simulates_the_bundled_trial(fmu_path, unzipdir, shank):
+def test_dynamics_mode_simulates_the_bundled_trial(dynamics_fmu_path, dynamics_unzipdir, shank):
     first, last = 134, 1647  # stance 1 (0.267-1.0235 s)
-    fmu, vr = start(fmu_path, unzipdir, shank['time'][first])
+    fmu, vr = start(dynamics_fmu_path, dynamics_unzipdir, shank['time'][first])
     fmu.setReal([vr['mtp.start_angle'], vr['mtp.start_speed']], [float(shank['mtp_angle'][first]), float(shank['mtp_speed'][first])])
     set_inputs(fmu, vr, shank, first)
     fmu.exitInitializationMode()
@@ -84,9 +84,9 @@ def test_dynamics_mode_simulates_the_bundled_trial(fmu_path, unzipdir, shank):
 
 
 @pytest.mark.parametrize('formulation', [1, 2], ids=['minimal', 'natural'])
-def test_dynamics_state_round_trip_continues_bit_identically(fmu_path, unzipdir, shank, formulation):
+def test_dynamics_state_round_trip_continues_bit_identically(dynamics_fmu_path, dynamics_unzipdir, shank, formulation):
     first = 600
-    fmu, vr = start(fmu_path, unzipdir, shank['time'][first], formulation)
+    fmu, vr = start(dynamics_fmu_path, dynamics_unzipdir, shank['time'][first], formulation)
     set_inputs(fmu, vr, shank, first)
     fmu.exitInitializationMode()
     out = [vr[n] for n in ('grf.force.y', 'grf.force.x', 'mtp.angle', 'mtp.speed', 'knee.moment.z', 'energy.dissipated_friction')]
@@ -117,14 +117,14 @@ def test_dynamics_state_round_trip_continues_bit_identically(fmu_path, unzipdir,
     assert np.ptp(np.array(reference)[:, 2]) > 0  # the toes moved meanwhile
 
 
-def test_the_formulations_agree_and_output_derivatives_follow_the_motion(fmu_path, unzipdir, shank):
+def test_the_formulations_agree_and_output_derivatives_follow_the_motion(dynamics_fmu_path, dynamics_unzipdir, shank):
     """Minimal (MTP angle) and natural coordinates give the same outputs through the FMU, and
     fmi2GetRealOutputDerivatives gives d(mtp.angle)/dt = mtp.speed in this mode."""
     first, n = 600, 200
     names = ('grf.force.y', 'toes.force.y', 'mtp.angle', 'mtp.speed', 'knee.force.y', 'knee.moment.z')
     runs = []
     for formulation in (1, 2):
-        fmu, vr = start(fmu_path, unzipdir, shank['time'][first], formulation)
+        fmu, vr = start(dynamics_fmu_path, dynamics_unzipdir, shank['time'][first], formulation)
         set_inputs(fmu, vr, shank, first)
         fmu.exitInitializationMode()
         out = [vr[name] for name in names]
@@ -149,21 +149,20 @@ def test_the_formulations_agree_and_output_derivatives_follow_the_motion(fmu_pat
         assert np.abs(minimal[:, i] - natural[:, i]).max() < limits[name] * scale, (name, np.abs(minimal[:, i] - natural[:, i]).max() / scale)
 
 
-def test_the_foot_type_parameter_files_in_the_resources(fmu_path, unzipdir, shank):
+def test_the_foot_type_parameter_files_in_the_resources(dynamics_fmu_path, dynamics_unzipdir, shank):
     """parameters.file = "foot-types/<type>.json" (resolved against the FMU's resources/): the
     paper's three foot types on stance 1; the stiffer cavus foot peaks highest, the flat lowest
     (as `footcontact dynamics` plots them)."""
     first, last = 134, 1647
     peaks = {}
     for foot in ('flat', 'normal', 'cavus'):
-        md = read_model_description(str(fmu_path))
+        md = read_model_description(str(dynamics_fmu_path))
         vr = {v.name: v.valueReference for v in md.modelVariables}
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir), modelIdentifier=md.coSimulation.modelIdentifier, instanceName=foot)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(dynamics_unzipdir), modelIdentifier=md.coSimulation.modelIdentifier, instanceName=foot)
         fmu.instantiate()
         fmu.setupExperiment(startTime=float(shank['time'][first]))
         fmu.enterInitializationMode()
         fmu.setString([vr['parameters.file']], [f'foot-types/{foot}.json'])
-        fmu.setInteger([vr['mode']], [2])
         fmu.setReal([vr['floor.height'], vr['mtp.start_angle'], vr['mtp.start_speed']],
                     [PAPER['floor.height'], float(shank['mtp_angle'][first]), float(shank['mtp_speed'][first])])
         set_inputs(fmu, vr, shank, first)

@@ -176,3 +176,78 @@ def test_two_feet_in_one_libcosim_execution_equal_fmpy(fmu_path, model_descripti
     # in the last digit: the preset's 0.02301399999999999 is the JSON's 0.023014).
     from_file = cosim["left, foot.side from a file"]
     assert np.allclose(from_file, cosim["left"], rtol=1e-9, atol=1e-6)
+
+
+# FootDynamics.fmu in libcosim: the paper's model driven by the bundled trial's shank over
+# stance 1 (its time shifted to start at 0, where libcosim starts). Enumerations go through a
+# parameter file, as above; the result must equal FMPy's bit for bit too. Unlike the contact
+# outputs the chain's depend on the communication points, so the FMPy loop passes the ones
+# libcosim passes: its integer nanoseconds as seconds (ns / 1e9, std::chrono's conversion) and
+# the step as the difference of two such points.
+PAPER = {
+    "spheres.preset": "foot-model-paper-9",
+    "contact.normal_law": 1,
+    "normal.hunt_crossley.stiffness": 4.0e4,
+    "normal.hunt_crossley.damping": 1.0e3,
+    "contact.friction_law": 1,
+    "floor.height": 0.0352,
+}
+SHANK_INPUTS = (
+    [(f"knee.position.{c}", f"knee_p{c}") for c in "xyz"] + [(f"knee.velocity.{c}", f"knee_v{c}") for c in "xyz"]
+    + [(f"shank.orientation.{c}", f"tibia_q{c}") for c in "wxyz"] + [(f"shank.angular_velocity.{c}", f"tibia_w{c}") for c in "xyz"]
+    + [("ankle.angle", "ankle_angle"), ("ankle.speed", "ankle_speed")]
+)
+DYNAMICS_OUTPUTS = ["grf.force.y", "toes.force.y", "mtp.angle", "mtp.speed", "knee.force.y", "knee.moment.z", "energy.dissipated_mtp"]
+
+
+def test_footdynamics_in_libcosim_equals_fmpy(dynamics_fmu_path, dynamics_unzipdir, tmp_path):
+    import fmpy
+
+    shank = np.genfromtxt(DATA_DIR / "shank_right.csv", delimiter=",", names=True)
+    first, n_steps = 134, 1500  # stance 1
+    inputs = np.column_stack([shank[column][first:first + n_steps + 1] for _, column in SHANK_INPUTS])
+    file = tmp_path / "paper.json"
+    file.write_text(json.dumps({"parameters": {**PAPER, "mtp.start_angle": float(shank["mtp_angle"][first]),
+                                               "mtp.start_speed": float(shank["mtp_speed"][first])}}))
+    names = [name for name, _ in SHANK_INPUTS]
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_step_size(STEP_NS)
+    i = execution.add_local_slave(CosimLocalSlave(fmu_path=dynamics_fmu_path, instance_name="dynamics"))
+    variables = {v.name.decode(): v for v in execution.slave_variables(i)}
+    assert not [n for n in variables if n.startswith(("hindfoot.position", "toes.position"))], "FootContact's inputs"
+    assert execution.string_initial_value(i, variables["parameters.file"].reference, str(file))
+    for j, name in enumerate(names):  # the inputs at the start, for the chain's initial state
+        assert execution.real_initial_value(i, variables[name].reference, float(inputs[0, j])), name
+    manipulator = CosimManipulator.create_override()
+    assert execution.add_manipulator(manipulator)
+    observer = CosimObserver.create_last_value()
+    assert execution.add_observer(observer)
+    in_refs = [variables[n].reference for n in names]
+    out_refs = [variables[n].reference for n in DYNAMICS_OUTPUTS]
+    cosim = np.empty((n_steps, len(DYNAMICS_OUTPUTS)))
+    for k in range(n_steps):
+        assert manipulator.slave_real_values(i, in_refs, list(inputs[k]))
+        assert execution.step(), f"libcosim step {k} failed: {execution.status()}"
+        cosim[k] = observer.last_real_values(i, out_refs)
+
+    md = fmpy.read_model_description(dynamics_fmu_path)
+    with Slave(md, dynamics_unzipdir, "dynamics") as s:
+        fmu = s.fmu
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.setString([s.vr("parameters.file")], [str(file)])
+        fmu.setReal([s.vr(n) for n in names], list(inputs[0]))
+        fmu.exitInitializationMode()
+        ref = np.empty_like(cosim)
+        for k in range(n_steps):
+            fmu.setReal([s.vr(n) for n in names], list(inputs[k]))
+            t, t_next = k * STEP_NS / 1e9, (k + 1) * STEP_NS / 1e9
+            fmu.doStep(currentCommunicationPoint=t, communicationStepSize=t_next - t)
+            ref[k] = fmu.getReal([s.vr(n) for n in DYNAMICS_OUTPUTS])
+        fmu.terminate()
+    assert 860 < ref[:, 0].max() < 890, ref[:, 0].max()  # the paper's model carries body weight (875 N)
+    assert np.ptp(ref[:, 2]) > np.radians(5)  # the toes move
+    for j, name in enumerate(DYNAMICS_OUTPUTS):
+        diff = np.flatnonzero(cosim[:, j] != ref[:, j])
+        assert diff.size == 0, f"{name}: libcosim and FMPy differ at {diff.size} steps, first k = {diff[0]}: {cosim[diff[0], j]!r} vs {ref[diff[0], j]!r}"

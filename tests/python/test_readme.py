@@ -1,4 +1,5 @@
-"""The FMPy example in README.md runs as printed."""
+"""The FMPy example in README.md runs as printed, and FMPy finds every input of FootContact.fmu in
+its signal (none of FootDynamics' driving inputs is declared there to warn about)."""
 
 import contextlib
 import io
@@ -30,4 +31,7 @@ def test_readme_fmpy_example_runs(fmu_path):
         os.chdir(cwd)
     m = re.search(r"peak vertical GRF: (\d+) N", out.getvalue())
     assert m, out.getvalue()
+    # simulate_fmu prints 'Warning: missing input for variable "..."' for a declared input the
+    # signal lacks.
+    assert "missing input" not in out.getvalue(), out.getvalue()
     assert 100 < int(m.group(1)) < 20000
