@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# FootContact: the one test command. Builds the FMU (Linux and Windows binaries) and the CLI,
+# FootContact: the one test command. Builds the FMUs (FootContact.fmu and FootDynamics.fmu, Linux
+# and Windows binaries) and the CLI,
 # runs the Rust tests, the Rust tests of the Windows binary under Wine and the FMPy-driven
 # Python tests. Needs a Rust toolchain and Python 3.11 (python3) with venv/pip, and for the
 # Windows binary the Rust target x86_64-pc-windows-gnu, MinGW-w64 and Wine (.ci/run installs
@@ -16,7 +17,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 
 # One target directory for cargo and for the Python tests (which look for
-# $CARGO_TARGET_DIR/fmu/FootContact.fmu and $CARGO_TARGET_DIR/release/footcontact).
+# $CARGO_TARGET_DIR/fmu/FootContact.fmu, FootDynamics.fmu and $CARGO_TARGET_DIR/release/footcontact).
 CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 case "$CARGO_TARGET_DIR" in /*) ;; *) CARGO_TARGET_DIR="$ROOT/$CARGO_TARGET_DIR" ;; esac
 export CARGO_TARGET_DIR
@@ -73,7 +74,8 @@ trap 'rm -rf "$LOGS"' EXIT
 
 # --- Windows binary: the test host built for Windows, a Wine prefix ---------------------------
 # The Rust tests that go through the C ABI, cross-compiled: the same host (fmi2_host, with
-# LoadLibrary) and the same assertions, on binaries/win64/FootContact.dll. platform_parity is
+# LoadLibrary) and the same assertions, on binaries/win64/FootContact.dll (and FootDynamics.dll, the
+# same binary, where a test instantiates FootDynamics). platform_parity is
 # run by its Linux half (in the Rust tests below), which compares the two binaries.
 WINDOWS_TESTS=(c_abi call_sequences bad_inputs c_abi_depth threads resource_location platform_parity)
 WINDOWS_TEST_ARGS=(--release --target "$WINDOWS_TARGET")
