@@ -24,7 +24,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from footcontact_testlib import fmu_file
+from footcontact_testlib import dynamics_fmu_file, fmu_file
 from rigid_foot_host import WRENCH_OUTPUTS, RigidFoot, mobility_values
 
 STEPS = [0.001, 0.002, 0.005, 0.01]
@@ -40,8 +40,11 @@ def fmu():
     return md, unzipped
 
 
-def host(md) -> RigidFoot:
-    start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None and v.type == "Real"}
+def host() -> RigidFoot:
+    """The rigid foot with its ankle where the bundled subject's chain has it (FootDynamics.fmu's
+    `chain.ankle_in_hindfoot` default; FootContact.fmu has no chain)."""
+    chain = read_model_description(str(dynamics_fmu_file()))
+    start = {v.name: float(v.start) for v in chain.modelVariables if v.start is not None and v.type == "Real"}
     return RigidFoot(ankle_in_hindfoot=np.array([start["chain.ankle_in_hindfoot.x"], start["chain.ankle_in_hindfoot.y"]]))
 
 
@@ -142,14 +145,14 @@ def at_rest(run: dict, foot: RigidFoot, step: float):
 @pytest.mark.parametrize("master", MASTERS)
 @pytest.mark.parametrize("step", STEPS)
 def test_a_drop_from_2_cm_comes_to_rest(fmu, step, master):
-    foot = host(fmu[0])
+    foot = host()
     at_rest(simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT + 0.02, 0.0, 0.0]), step, 0.8, coupled=True, master=master), foot, step)
 
 
 @pytest.mark.parametrize("master", MASTERS)
 @pytest.mark.parametrize("step", STEPS)
 def test_standing_stays_at_rest(fmu, step, master):
-    foot = host(fmu[0])
+    foot = host()
     at_rest(simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0]), step, 0.6, coupled=True, master=master), foot, step)
 
 
@@ -157,7 +160,7 @@ def test_without_the_mobility_a_plain_master_chatters_and_blows_up(fmu):
     """The same loop with coupling.mobility left at zero (the exchange as it was): what the
     coupling is for. At 1 and 2 ms the vertical force jumps by more than 10 % of the load from
     step to step; at 5 ms the loop blows up."""
-    foot = host(fmu[0])
+    foot = host()
     standing = np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0])
     for step in (0.001, 0.002):
         run = simulate(fmu, foot, standing, step, 0.6, coupled=False)
@@ -167,7 +170,7 @@ def test_without_the_mobility_a_plain_master_chatters_and_blows_up(fmu):
 
 
 def roll(fmu, step: float, master: str = "fmpy") -> tuple[dict, RigidFoot]:
-    foot = host(fmu[0])
+    foot = host()
     foot.ankle_target = lambda t: -0.3 * min(max(t - 0.2, 0.0) / 0.5, 1.0)  # 17 deg plantarflexion
     return simulate(fmu, foot, np.array([0.0, CONTACT_HEIGHT - 0.012, 0.0, 0.0]), step, 1.2, coupled=True, master=master), foot
 
