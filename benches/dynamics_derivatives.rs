@@ -110,14 +110,14 @@ fn vr(name: &str) -> u32 {
     model_description::value_reference(name).expect("variable")
 }
 
-/// An FMU instance in `mode = dynamics` with the paper's model, stepped to the point.
+/// A FootDynamics instance with the paper's model, stepped to the point.
 fn fmu_at_point(trial: &Trial, formulation: i32) -> (Fmi2Component, Vec<u32>) {
     let callbacks = Fmi2CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
-    let guid = std::ffi::CString::new(fmi2::GUID).expect("guid");
+    let guid = std::ffi::CString::new(fmi2::guid(model_description::Fmu::Dynamics)).expect("guid");
     let c = fmi2::fmi2Instantiate(c"bench".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
     assert!(!c.is_null());
     let ok = |status: Fmi2Status| assert_eq!(status, Fmi2Status::OK);
-    for (r, v) in [(vr("mode"), 2), (vr("dynamics.formulation"), formulation), (vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)] {
+    for (r, v) in [(vr("dynamics.formulation"), formulation), (vr("contact.normal_law"), 1), (vr("contact.friction_law"), 1)] {
         ok(fmi2::fmi2SetInteger(c, &r, 1, &v));
     }
     ok(fmi2::fmi2SetString(c, &vr("spheres.preset"), 1, &c"foot-model-paper-9".as_ptr()));

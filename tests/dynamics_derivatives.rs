@@ -15,7 +15,7 @@
 //!
 //! `cargo test --release --test dynamics_derivatives -- --nocapture` prints the agreement.
 use footcontact::engine::Engine;
-use model_description::{output_depends_on_input, value_reference, variables, Causality, Key, VariableType};
+use model_description::{output_depends_on_input, value_reference, variables, Causality, Fmu, Key, VariableType};
 
 fn vr(name: &str) -> u32 {
     value_reference(name).unwrap_or_else(|| panic!("no variable {name}"))
@@ -120,8 +120,7 @@ struct Agreement {
 }
 
 fn engine(c: &Configuration, trial: &Trial, drive: &[u32]) -> Engine {
-    let mut e = Engine::new();
-    e.set_integers(&[vr("mode")], &[2]).unwrap();
+    let mut e = Engine::new(Fmu::Dynamics);
     for (name, value) in &c.integers {
         e.set_integers(&[vr(name)], &[*value]).unwrap();
     }

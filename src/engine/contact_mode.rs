@@ -1,4 +1,4 @@
-//! The contact mode (`mode = contact`): segment poses in, contact result out, the contact state
+//! The contact mode (FootContact.fmu): segment poses in, contact result out, the contact state
 //! (friction anchors, contact set) carried through the master's steps.
 //!
 //! **Inside a step** (`do_step(t, h)`): the inputs over [t, t + h] are u(t) + u̇ (τ − t) with the

@@ -1,5 +1,5 @@
 //! The co-simulation engine: the values of the table's variables, time, and the mode (contact
-//! or dynamics, `mode`) that turns the inputs into outputs. A communication step is a list of
+//! or dynamics: the instance's FMU) that turns the inputs into outputs. A communication step is a list of
 //! stages: the step checked against the FMU's time, the inputs over it (along their slopes),
 //! the mode's step (which commits its own state or changes nothing), then the common
 //! bookkeeping (the inputs' end values, the step means, time, the warning).
@@ -7,14 +7,14 @@
 use std::borrow::Borrow;
 use std::path::PathBuf;
 
-use model_description::{Causality, DynamicsKey, Key, ModeChoice, VariableType};
+use model_description::{Causality, DynamicsKey, Fmu, Key, VariableType};
 
 use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics};
 
 use super::contact_mode::ContactEvent;
 use super::directional::{Directional, Subject};
 use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
-use super::mode::{chosen, Mode, ModeSnapshot};
+use super::mode::{Mode, ModeSnapshot};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, output_boolean, output_integer, output_real, Wrenches};
 use super::parameter_file::{resolve, ParameterFile};
@@ -67,16 +67,12 @@ pub struct Engine {
     directional: Directional,
 }
 
-impl Default for Engine {
-    fn default() -> Self {
-        Engine::new()
-    }
-}
 
 impl Engine {
-    pub fn new() -> Self {
+    /// An instance of FMU `fmu` (FootContact: the contact mode; FootDynamics: the forward dynamics).
+    pub fn new(fmu: Fmu) -> Self {
         Engine {
-            store: VariableStore::from_start_values(),
+            store: VariableStore::from_start_values(fmu),
             phase: SetPhase::Configuring,
             input_slopes: [0.0; INPUT_COUNT],
             mode: Mode::default(),
@@ -89,9 +85,10 @@ impl Engine {
         }
     }
 
-    /// The mode this instance runs: the one place it is chosen (from the `mode` parameter).
-    fn mode_kind(&self) -> ModeChoice {
-        chosen(&self.store)
+    /// The mode this instance runs: the one place it is chosen (its FMU, from the GUID at
+    /// instantiation).
+    fn mode_kind(&self) -> Fmu {
+        self.store.fmu()
     }
 
     /// The inputs at the current point, as the mode reads them.
@@ -131,7 +128,8 @@ impl Engine {
             SetPhase::Stepping => Some(contact_model(&store)?),
             SetPhase::Configuring => None,
         };
-        let mut engine = Engine { store, phase, input_slopes, step_mean, time, stop_time, ..Engine::new() };
+        let fmu = store.fmu();
+        let mut engine = Engine { store, phase, input_slopes, step_mean, time, stop_time, ..Engine::new(fmu) };
         engine.mode = Mode::restored(engine.mode_kind(), &engine.store, model, mode)?;
         Ok(engine)
     }
@@ -513,7 +511,7 @@ mod tests {
     }
 
     fn initialized() -> Engine {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.setup_experiment(0.0, None).unwrap();
         e.exit_initialization().unwrap();
         e
@@ -534,7 +532,7 @@ mod tests {
 
     #[test]
     fn a_tunable_change_that_breaks_the_model_is_undone() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_strings(&[vr("spheres.preset")], &["custom"]).unwrap();
         e.set_integers(&[vr("spheres.count")], &[1]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
@@ -562,12 +560,12 @@ mod tests {
 
     #[test]
     fn stop_time_bounds_the_steps() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
         e.do_step(0.0, 1.0).unwrap();
         assert!(e.do_step(1.0, 0.1).unwrap_err().message.contains("stopTime"));
-        assert!(Engine::new().setup_experiment(1.0, Some(0.5)).is_err());
+        assert!(Engine::new(Fmu::Contact).setup_experiment(1.0, Some(0.5)).is_err());
     }
 
     #[test]
@@ -588,7 +586,7 @@ mod tests {
     /// One point contact under the linear spring law without damping: F = k δ, so along a
     /// ramp of the penetration the force is a ramp too, and everything has a closed form.
     fn point_contact_on_a_linear_spring() -> Engine {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_integers(&[vr("contact.normal_law"), vr("contact.friction_law")], &[2, 1]).unwrap();
         e.set_reals(&[vr("normal.linear.damping")], &[0.0]).unwrap();
         e.set_strings(&[vr("spheres.preset")], &["custom"]).unwrap();
@@ -637,7 +635,7 @@ mod tests {
         let slope: Vec<f64> = (0..26).map(|i| (rows[k1][i + 1] - start[i]) / h).collect();
         let input_vrs: [u32; 26] = inputs().vrs[..26].try_into().unwrap(); // the contact mode's inputs
 
-        let model = contact_model(&VariableStore::from_start_values()).unwrap();
+        let model = contact_model(&VariableStore::from_start_values(Fmu::Contact)).unwrap();
         let mut e = initialized();
         let kinematics = |tau: f64| {
             let x: Vec<f64> = (0..26).map(|i| start[i] + slope[i] * tau).collect();
@@ -680,7 +678,7 @@ mod tests {
     #[test]
     fn anchor_sub_steps_follow_the_stick_range() {
         let run = |max_substep: f64| {
-            let mut e = Engine::new();
+            let mut e = Engine::new(Fmu::Contact);
             e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
             e.set_reals(
                 &[vr("cosimulation.max_substep"), vr("friction.elastic_anchor.stiffness"), vr("friction.elastic_anchor.damping")],
@@ -707,7 +705,7 @@ mod tests {
 
     #[test]
     fn friction_anchors_ride_on_the_belt() {
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
         e.set_reals(&[vr("floor.belt_velocity.x")], &[-0.001]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
@@ -756,7 +754,7 @@ mod tests {
         let b = parameter_file(&dir, "b.json", r#"{"parameters": {"normal.opensim.dissipation": 1.0}}"#);
         let (file, height, stiffness, dissipation) =
             (vr("parameters.file"), vr("floor.height"), vr("normal.opensim.stiffness"), vr("normal.opensim.dissipation"));
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         e.set_reals(&[stiffness], &[2e6]).unwrap(); // before the file
         e.set_strings(&[file], &[&a]).unwrap();
         assert_eq!(e.get_real(height).unwrap(), -0.007);
@@ -786,7 +784,7 @@ mod tests {
     fn a_bad_file_changes_nothing_and_names_itself() {
         let dir = std::env::temp_dir().join(format!("footcontact_engine_bad_file_{}", std::process::id()));
         let bad = parameter_file(&dir, "bad.json", r#"{"parameters": {"floor.height": -0.007, "sphere[2].radius": -1}}"#);
-        let mut e = Engine::new();
+        let mut e = Engine::new(Fmu::Contact);
         let err = e.set_strings(&[vr("parameters.file"), vr("spheres.preset")], &[&bad, "custom"]).unwrap_err();
         assert!(err.message.contains("bad.json") && err.message.contains("sphere[2].radius = -1"), "{}", err.message);
         assert_eq!(e.get_real(vr("floor.height")).unwrap(), 0.0);

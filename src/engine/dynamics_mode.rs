@@ -1,4 +1,4 @@
-//! The forward-dynamics mode (`mode = dynamics`, DESIGN §1.6): the engine side of
+//! The forward-dynamics mode (FootDynamics.fmu, DESIGN §1.6): the engine side of
 //! [`crate::dynamics`]. The chain is built from the `chain.*`, segment, `mtp.*` and
 //! `dynamics.*` parameters and the contact model of the contact parameters; the inputs are the
 //! knee point, shank orientation and ankle angle with their speeds (their input derivatives,
@@ -88,7 +88,7 @@ pub fn foot_model(store: &VariableStore, contact: ContactModel) -> Result<FootMo
             FormulationChoice::Minimal => Formulation::Minimal,
         },
     };
-    FootModel::new(parameters, contact).map_err(|e| EngineError::new(format!("mode = dynamics: {}", e.message)))
+    FootModel::new(parameters, contact).map_err(|e| EngineError::new(format!("FootDynamics: {}", e.message)))
 }
 
 /// Number of driving inputs: knee position and velocity, shank orientation (w, x, y, z) and
@@ -142,14 +142,14 @@ pub struct DynamicsStage {
 }
 
 fn engine_error(e: crate::dynamics::DynamicsError) -> EngineError {
-    EngineError::new(format!("mode = dynamics: {}", e.message))
+    EngineError::new(format!("FootDynamics: {}", e.message))
 }
 
 /// The mobility coupling is for the contact mode: a mobility set in this one is refused.
 fn refuse_mobility(cache: &mut MobilityCache, store: &VariableStore) -> Result<(), EngineError> {
     if cache.get(store)?.is_some() {
         return Err(EngineError::new(
-            "coupling.mobility is set (not all zero) but mode = dynamics: the mobility coupling is for mode = contact, whose inputs are the segments' poses",
+            "coupling.mobility is set (not all zero, by a parameter file) but this is FootDynamics: the mobility coupling is FootContact's, whose inputs are the segments' poses",
         ));
     }
     Ok(())
@@ -391,7 +391,7 @@ pub fn output_real(key: DynamicsKey, o: &FootOutputs) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::super::{saved_state, Engine};
-    use model_description::{Choice, ModeChoice};
+    use model_description::Fmu;
 
     fn vr(name: &str) -> u32 {
         model_description::value_reference(name).unwrap()
@@ -399,8 +399,7 @@ mod tests {
 
     /// An engine in dynamics mode: shank upright, hindfoot sole just on the floor, toes bent.
     fn dynamics_engine() -> Engine {
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode")], &[ModeChoice::Dynamics.code()]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.2]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -447,8 +446,8 @@ mod tests {
     fn the_elastic_anchor_law_is_carried_in_the_state() {
         // The stateful friction law in the dynamics mode: its anchors are part of the FMU state,
         // so a restored copy continues bit-identically.
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode"), vr("contact.friction_law")], &[ModeChoice::Dynamics.code(), 4]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_integers(&[vr("contact.friction_law")], &[4]).unwrap();
         e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y"), vr("knee.velocity.x")], &[0.3, 0.54, 0.05]).unwrap();
         e.setup_experiment(0.0, Some(1.0)).unwrap();
         e.exit_initialization().unwrap();
@@ -470,8 +469,8 @@ mod tests {
             assert_eq!(e.get_real(vr(name)).unwrap().to_bits(), copy.get_real(vr(name)).unwrap().to_bits(), "{name}");
         }
         // The natural coordinates take the stateless laws only, and say so.
-        let mut n = Engine::new();
-        n.set_integers(&[vr("mode"), vr("contact.friction_law"), vr("dynamics.formulation")], &[ModeChoice::Dynamics.code(), 4, 2]).unwrap();
+        let mut n = Engine::new(Fmu::Dynamics);
+        n.set_integers(&[vr("contact.friction_law"), vr("dynamics.formulation")], &[4, 2]).unwrap();
         n.setup_experiment(0.0, None).unwrap();
         let message = n.exit_initialization().unwrap_err().message;
         assert!(message.contains("elastic-anchor"), "{message}");
@@ -594,9 +593,30 @@ mod tests {
     }
 
     #[test]
+    fn outputs_read_during_initialisation_are_followed_by_the_chains() {
+        // A master that reads the outputs in initialisation mode (libcosim does) and after it.
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y")], &[0.3, 0.54]).unwrap();
+        e.setup_experiment(0.0, Some(1.0)).unwrap();
+        let before = e.get_real(vr("grf.force.y")).unwrap();
+        e.exit_initialization().unwrap();
+        assert_eq!(e.get_real(vr("mtp.angle")).unwrap(), 0.3);
+        assert_eq!(e.get_real(vr("grf.force.y")).unwrap().to_bits(), dynamics_engine_at(0.54).get_real(vr("grf.force.y")).unwrap().to_bits());
+        assert!(before.is_finite());
+    }
+
+    /// As [`dynamics_engine`] with the knee at height `knee_y`, at rest, outputs not read before.
+    fn dynamics_engine_at(knee_y: f64) -> Engine {
+        let mut e = Engine::new(Fmu::Dynamics);
+        e.set_reals(&[vr("mtp.start_angle"), vr("knee.position.y")], &[0.3, knee_y]).unwrap();
+        e.setup_experiment(0.0, Some(1.0)).unwrap();
+        e.exit_initialization().unwrap();
+        e
+    }
+
+    #[test]
     fn bad_chain_parameters_and_inputs_are_named() {
-        let mut e = Engine::new();
-        e.set_integers(&[vr("mode")], &[ModeChoice::Dynamics.code()]).unwrap();
+        let mut e = Engine::new(Fmu::Dynamics);
         e.set_reals(&[vr("chain.mtp_axis.x")], &[1.0]).unwrap();
         e.setup_experiment(0.0, None).unwrap();
         let message = e.exit_initialization().unwrap_err().message;
@@ -607,7 +627,7 @@ mod tests {
         let message = e.do_step(0.0, 0.001).unwrap_err().message;
         assert!(message.contains("shank.orientation"), "{message}");
         // The contact mode's dynamics outputs read 0.
-        let mut c = Engine::new();
+        let mut c = Engine::new(Fmu::Contact);
         c.setup_experiment(0.0, None).unwrap();
         c.exit_initialization().unwrap();
         assert_eq!(c.get_real(vr("mtp.angle")).unwrap(), 0.0);

@@ -9,7 +9,7 @@
 //! state clones and serialises as it is (`#[derive(Clone, Serialize)]` on the snapshot enum
 //! gives the tagged encoding the state format documents), and no dynamic dispatch in the step.
 
-use model_description::{Choice, DynamicsKey, Key, ModeChoice};
+use model_description::{DynamicsKey, Fmu};
 use serde::{Deserialize, Serialize};
 
 use crate::contact::{ContactModel, ContactResult, ContactState};
@@ -25,8 +25,8 @@ use super::{EngineError, VariableStore};
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Mode {
-    /// Also the mode of an instance not yet initialised, whatever its `mode` parameter: its
-    /// outputs are the contact's of the inputs.
+    /// Also the mode of an instance not yet initialised, whatever its FMU: its outputs are the
+    /// contact's of the inputs.
     Contact(ContactStage),
     /// Boxed: the chain and its outputs are several times the contact mode's size, which every
     /// FMU state of a contact instance would copy.
@@ -43,19 +43,6 @@ pub enum ModeSnapshot {
     Dynamics(DynamicsModeSnapshot),
 }
 
-/// The mode the `mode` parameter chooses.
-pub fn chosen(store: &VariableStore) -> ModeChoice {
-    match store.choice(Key::Mode) {
-        Ok(ModeChoice::Dynamics) => ModeChoice::Dynamics,
-        _ => ModeChoice::Contact,
-    }
-}
-
-/// The table's item name of a mode (`contact`, `dynamics`).
-fn name(kind: ModeChoice) -> &'static str {
-    ModeChoice::ENUMERATION.items.iter().find(|item| item.0 == kind.code()).map_or("?", |item| item.1)
-}
-
 impl Default for Mode {
     fn default() -> Self {
         Mode::Contact(ContactStage::default())
@@ -65,28 +52,29 @@ impl Default for Mode {
 impl Mode {
     /// The mode `kind` on the checked contact `model`, at `exit_initialization` (the dynamics
     /// mode's chain starts from the inputs at `time`).
-    pub fn build(kind: ModeChoice, store: &VariableStore, model: ContactModel, time: f64, point: InputPoint) -> Result<Mode, EngineError> {
+    pub fn build(kind: Fmu, store: &VariableStore, model: ContactModel, time: f64, point: InputPoint) -> Result<Mode, EngineError> {
         Ok(match kind {
-            ModeChoice::Contact => Mode::Contact(ContactStage::build(store, model)?),
-            ModeChoice::Dynamics => Mode::Dynamics(Box::new(DynamicsStage::build(store, model, time, point)?)),
+            Fmu::Contact => Mode::Contact(ContactStage::build(store, model)?),
+            Fmu::Dynamics => Mode::Dynamics(Box::new(DynamicsStage::build(store, model, time, point)?)),
         })
     }
 
     /// The mode `kind` as `snapshot` saved it; `model` is the contact model of the parameters
     /// (None: not initialised, built when needed).
-    pub fn restored(kind: ModeChoice, store: &VariableStore, model: Option<ContactModel>, snapshot: &ModeSnapshot) -> Result<Mode, EngineError> {
+    pub fn restored(kind: Fmu, store: &VariableStore, model: Option<ContactModel>, snapshot: &ModeSnapshot) -> Result<Mode, EngineError> {
         match (model, snapshot) {
             (None, ModeSnapshot::Contact(s)) => Ok(Mode::Contact(ContactStage::restored(None, s.clone()))),
             (None, ModeSnapshot::Dynamics(_)) => Err(EngineError::new("a dynamics state in an instance not initialised")),
-            (Some(model), ModeSnapshot::Contact(s)) if kind == ModeChoice::Contact => Ok(Mode::Contact(ContactStage::restored(Some(model), s.clone()))),
-            (Some(model), ModeSnapshot::Dynamics(s)) if kind == ModeChoice::Dynamics => Ok(Mode::Dynamics(Box::new(DynamicsStage::restored(store, model, s)?))),
+            (Some(model), ModeSnapshot::Contact(s)) if kind == Fmu::Contact => Ok(Mode::Contact(ContactStage::restored(Some(model), s.clone()))),
+            (Some(model), ModeSnapshot::Dynamics(s)) if kind == Fmu::Dynamics => Ok(Mode::Dynamics(Box::new(DynamicsStage::restored(store, model, s)?))),
             (Some(_), saved) => Err(EngineError::new(format!(
-                "mode = {} but the state holds the {} mode's state",
-                name(kind),
-                name(match saved {
-                    ModeSnapshot::Contact(_) => ModeChoice::Contact,
-                    ModeSnapshot::Dynamics(_) => ModeChoice::Dynamics,
-                })
+                "this is {} but the state holds {}'s state",
+                kind.model_identifier(),
+                match saved {
+                    ModeSnapshot::Contact(_) => Fmu::Contact,
+                    ModeSnapshot::Dynamics(_) => Fmu::Dynamics,
+                }
+                .model_identifier()
             ))),
         }
     }

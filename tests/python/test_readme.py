@@ -1,4 +1,5 @@
-"""The FMPy example in README.md runs as printed."""
+"""The FMPy example in README.md runs as printed, and FMPy finds every input of FootContact.fmu in
+its signal (none of FootDynamics' driving inputs is declared there to warn about)."""
 
 import contextlib
 import io
@@ -31,6 +32,9 @@ def test_readme_fmpy_example_runs(fmu_path):
         os.chdir(cwd)
     m = re.search(r"peak vertical GRF: (\d+) N", out.getvalue())
     assert m, out.getvalue()
+    # simulate_fmu prints 'Warning: missing input for variable "..."' for a declared input the
+    # signal lacks.
+    assert "missing input" not in out.getvalue(), out.getvalue()
     # The right plate's peak over the same 0.2-2.25 s, within twice the deviation measured with
     # the example's floor (1112 N against 942 N, +18 %).
     grf = fo.read_sto(fo.GRF_FILE)
