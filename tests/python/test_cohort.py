@@ -86,13 +86,15 @@ def executing(dask_worker):
 
 
 def kill_during_a_prediction(client, killed: dict, stop: threading.Event):
-    """Waits until a worker has been running a prediction task for 0.5 s, then SIGKILLs its process
-    (the nanny starts a new one; the scheduler gives the task to a worker again)."""
+    """Waits until a worker has been running a good trial's prediction task for 0.5 s, then
+    SIGKILLs its process (the nanny starts a new one; the scheduler gives the task to a worker
+    again). A bad trial's task may also run that long on a loaded machine before it fails: it is
+    not the one to kill, its error is what the test checks."""
     seen = {}
     while not stop.is_set():
         for addr, (pid, keys) in client.run(executing).items():
             for k in keys:
-                if k.startswith("predict-"):
+                if any(k.startswith(f"predict-{t}-") for t in GOOD):
                     if k in seen and time.monotonic() - seen[k] > 0.5:
                         killed.update(pid=pid, key=k, address=addr)
                         os.kill(pid, signal.SIGKILL)
