@@ -24,7 +24,7 @@ pub use fmu::{Fmu, Fmus};
 pub use table::{input_segment, output_depends_on_input, parameter_affects_initial_outputs};
 
 pub use table::{
-    variables, variables_of, Axis, Causality, Initial, Key, QuaternionPart, Segment, Start,
+    declared_mask, variables, variables_of, Axis, Causality, Initial, Key, QuaternionPart, Segment, Start,
     Variability, Variable, VariableType, MAX_SPHERES, MOBILITY_SIZE, segment_code, segment_from_code,
     mobility_coordinate,
 };

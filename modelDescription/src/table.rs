@@ -468,6 +468,13 @@ impl Variable {
     }
 }
 
+/// Which value references FMU `fmu` declares (indexed by value reference): for the check that
+/// every get and set makes of each value reference it is passed.
+pub fn declared_mask(fmu: Fmu) -> &'static [bool] {
+    static MASKS: OnceLock<[Vec<bool>; 2]> = OnceLock::new();
+    &MASKS.get_or_init(|| Fmu::ALL.map(|f| variables().iter().map(|v| v.is_in(f)).collect()))[fmu as usize]
+}
+
 /// The variables FMU `fmu` declares, in table order (its `ModelVariables`).
 pub fn variables_of(fmu: Fmu) -> &'static [&'static Variable] {
     static LISTS: OnceLock<[Vec<&'static Variable>; 2]> = OnceLock::new();

@@ -133,11 +133,16 @@ impl VariableStore {
         self.fmu
     }
 
+    /// Which value references this instance's FMU declares (indexed by value reference).
+    pub fn declared_mask(&self) -> &'static [bool] {
+        model_description::declared_mask(self.fmu)
+    }
+
     /// The variable with value reference `vr` if this instance's FMU declares it; otherwise an
     /// error naming it and the FMU (the other FMU's variables are in the table, not here).
     pub fn declared(&self, vr: u32) -> Result<&'static Variable, EngineError> {
         let v = variable(vr)?;
-        if v.is_in(self.fmu) {
+        if self.declared_mask().get(vr as usize) == Some(&true) {
             Ok(v)
         } else {
             Err(EngineError::new(format!("value reference {vr} ({}) is not a variable of {}", v.name, self.fmu.model_identifier())))

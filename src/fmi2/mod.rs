@@ -130,7 +130,13 @@ fn out_value<'a, T>(ptr: *mut T, what: &str) -> Result<&'a mut T, String> {
 /// Refuses, before anything is changed, a value reference the instance's FMU does not declare
 /// (the other FMU's variables share the binary's table, not the instance's interface).
 fn declared(comp: &Component, vrs: &[Fmi2ValueReference]) -> Result<(), String> {
-    vrs.iter().try_for_each(|&vr| comp.engine.variables().declared(vr).map(|_| ()).map_err(|e| e.message))
+    let store = comp.engine.variables();
+    // Every get and set passes here: one lookup per value reference, the message only on a refusal.
+    let mask = store.declared_mask();
+    if vrs.iter().all(|&vr| mask.get(vr as usize) == Some(&true)) {
+        return Ok(());
+    }
+    vrs.iter().try_for_each(|&vr| store.declared(vr).map(|_| ()).map_err(|e| e.message))
 }
 
 // ---------------------------------------------------------------- inquiry and logging
