@@ -6,50 +6,20 @@
 //! step is halved, in % of its peak (the check asks < 0.5 %). Then the same stance through the
 //! FootDynamics fmi2 functions (set the 15 driving inputs, fmi2DoStep, get 12
 //! outputs per communication step). `cargo bench --bench dynamics`.
-use std::collections::HashMap;
 use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{criterion_group, Criterion};
-use footcontact::contact::Vec3;
 use footcontact::dynamics::presets::{paper_model, FootType};
-use footcontact::dynamics::{unit_quaternion, DriveSample, FootDynamics, FootModel, Formulation, IntegratorSettings, Statistics, Trajectory};
+use footcontact::dynamics::{FootDynamics, FootModel, Formulation, IntegratorSettings, Statistics};
 use footcontact::fmi2::{self, types::*};
 
-/// The floor height `footcontact dynamics` fits on stance 1, m.
-const FLOOR: f64 = 0.03523;
-const FIRST: usize = 134;
+#[path = "common/shank_trial.rs"]
+mod shank_trial;
+use shank_trial::{drive_inputs, trial, Trial, FIRST, FLOOR};
+
+/// The first stance's last sample.
 const LAST: usize = 1647;
-
-struct Trial {
-    time: Vec<f64>,
-    /// The FMU's 15 driving inputs per sample (knee position and velocity, shank orientation
-    /// and angular velocity, ankle angle and speed).
-    inputs: Vec<[f64; 15]>,
-    trajectory: Trajectory,
-    mtp: (f64, f64),
-}
-
-fn trial() -> Trial {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/walking-overground/shank_right.csv")).expect("bundled trial");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().expect("number")).collect()).collect();
-    let index: HashMap<&str, usize> = header.iter().enumerate().map(|(i, h)| (*h, i)).collect();
-    let c = |row: &Vec<f64>, n: &str| row[index[n]];
-    let v = |row: &Vec<f64>, p: &str| Vec3::new(c(row, &format!("{p}x")), c(row, &format!("{p}y")), c(row, &format!("{p}z")));
-    let samples: Vec<DriveSample> = rows
-        .iter()
-        .map(|r| {
-            let q = unit_quaternion(c(r, "tibia_qw"), c(r, "tibia_qx"), c(r, "tibia_qy"), c(r, "tibia_qz")).expect("unit quaternion");
-            DriveSample::new(v(r, "knee_p"), v(r, "knee_v"), q, v(r, "tibia_w"), c(r, "ankle_angle"), c(r, "ankle_speed"))
-        })
-        .collect();
-    let time: Vec<f64> = rows.iter().map(|r| c(r, "time")).collect();
-    let mtp = (c(&rows[FIRST], "mtp_angle"), c(&rows[FIRST], "mtp_speed"));
-    let inputs = rows.iter().map(|r| INPUT_COLUMNS.map(|n| c(r, n))).collect();
-    Trial { trajectory: Trajectory::new(time.clone(), samples).expect("increasing times"), time, inputs, mtp }
-}
 
 /// How the stance is stepped: the integrator settings and the communication points (every
 /// `stride`-th trial sample, 0.5 ms apart, and the stance's end).
@@ -139,23 +109,9 @@ fn report(configuration: &Configuration, trial: &Trial) {
 
 /// The trial's columns of the dynamics mode's 15 inputs, in the table's order (knee position
 /// and velocity, shank orientation w..z and angular velocity, ankle angle and speed).
-const INPUT_COLUMNS: [&str; 15] = [
-    "knee_px", "knee_py", "knee_pz", "knee_vx", "knee_vy", "knee_vz", "tibia_qw", "tibia_qx", "tibia_qy", "tibia_qz", "tibia_wx", "tibia_wy", "tibia_wz", "ankle_angle", "ankle_speed",
-];
 const OUTPUT_NAMES: [&str; 12] = [
     "grf.force.x", "grf.force.y", "grf.force.z", "grf.cop.x", "grf.cop.z", "grf.free_moment", "mtp.angle", "mtp.speed", "knee.force.x", "knee.force.y", "knee.force.z", "knee.moment.z",
 ];
-
-/// The value references of the dynamics mode's inputs, in the table's order.
-fn drive_inputs() -> Vec<u32> {
-    let inputs: Vec<u32> = model_description::variables()
-        .iter()
-        .filter(|v| v.causality == model_description::Causality::Input && matches!(v.key, model_description::Key::Dynamics(_)))
-        .map(|v| v.value_reference)
-        .collect();
-    assert_eq!(inputs.len(), INPUT_COLUMNS.len());
-    inputs
-}
 
 fn vr(name: &str) -> u32 {
     model_description::value_reference(name).expect("variable")

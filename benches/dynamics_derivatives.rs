@@ -7,54 +7,26 @@
 //! Through the FMU's fmi2 functions: one fmi2GetDirectionalDerivative of 12 outputs at a new
 //! point, all 15 columns (15 calls) at a new point, 15 calls at an unchanged point, and one
 //! fmi2DoStep to compare with. `cargo bench --bench dynamics_derivatives`.
-use std::collections::HashMap;
 use std::hint::black_box;
 
 use criterion::{criterion_group, Criterion};
 use footcontact::contact::Vec3;
 use footcontact::dynamics::presets::{paper_model, FootType};
-use footcontact::dynamics::{unit_quaternion, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, Formulation, OutputPartials, Trajectory};
+use footcontact::dynamics::{unit_quaternion, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, Formulation, OutputPartials};
 use footcontact::fmi2::{self, types::*};
 
-/// The floor height `footcontact dynamics` fits on stance 1, m.
-const FLOOR: f64 = 0.03523;
-const FIRST: usize = 134;
+#[path = "common/shank_trial.rs"]
+mod shank_trial;
+use shank_trial::{drive_inputs, trial, Trial, FIRST, FLOOR};
+
 /// The point: mid-stance.
 const POINT: usize = 733;
 /// The old central differences' half-width.
 const STEP: f64 = 1e-6;
 
-/// The trial's columns of the dynamics mode's 15 inputs, in the table's order.
-const INPUT_COLUMNS: [&str; 15] = [
-    "knee_px", "knee_py", "knee_pz", "knee_vx", "knee_vy", "knee_vz", "tibia_qw", "tibia_qx", "tibia_qy", "tibia_qz", "tibia_wx", "tibia_wy", "tibia_wz", "ankle_angle", "ankle_speed",
-];
-/// The FMU's names of those inputs.
-const INPUT_NAMES: [&str; 15] = [
-    "knee.position.x", "knee.position.y", "knee.position.z", "knee.velocity.x", "knee.velocity.y", "knee.velocity.z", "shank.orientation.w", "shank.orientation.x", "shank.orientation.y", "shank.orientation.z", "shank.angular_velocity.x", "shank.angular_velocity.y", "shank.angular_velocity.z", "ankle.angle", "ankle.speed",
-];
 const OUTPUT_NAMES: [&str; 12] = [
     "grf.force.x", "grf.force.y", "grf.force.z", "grf.cop.x", "grf.cop.z", "grf.free_moment", "mtp.angle", "mtp.speed", "knee.force.x", "knee.force.y", "knee.force.z", "knee.moment.z",
 ];
-
-struct Trial {
-    time: Vec<f64>,
-    inputs: Vec<[f64; 15]>,
-    trajectory: Trajectory,
-    mtp: (f64, f64),
-}
-
-fn trial() -> Trial {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/walking-overground/shank_right.csv")).expect("bundled trial");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().expect("number")).collect()).collect();
-    let index: HashMap<&str, usize> = header.iter().enumerate().map(|(i, h)| (*h, i)).collect();
-    let inputs: Vec<[f64; 15]> = rows.iter().map(|r| INPUT_COLUMNS.map(|n| r[index[n]])).collect();
-    let samples = inputs.iter().map(sample).collect();
-    let time: Vec<f64> = rows.iter().map(|r| r[index["time"]]).collect();
-    let mtp = (rows[FIRST][index["mtp_angle"]], rows[FIRST][index["mtp_speed"]]);
-    Trial { trajectory: Trajectory::new(time.clone(), samples).expect("increasing times"), time, inputs, mtp }
-}
 
 /// The drive sample of the 15 inputs (accelerations 0: no input derivatives set).
 fn sample(x: &[f64; 15]) -> DriveSample {
@@ -124,7 +96,7 @@ fn fmu_at_point(trial: &Trial, formulation: i32) -> (Fmi2Component, Vec<u32>) {
     for (r, v) in [(vr("normal.hunt_crossley.stiffness"), 4.0e4), (vr("normal.hunt_crossley.damping"), 1.0e3), (vr("floor.height"), FLOOR), (vr("mtp.start_angle"), trial.mtp.0), (vr("mtp.start_speed"), trial.mtp.1)] {
         ok(fmi2::fmi2SetReal(c, &r, 1, &v));
     }
-    let inputs: Vec<u32> = INPUT_NAMES.map(vr).to_vec();
+    let inputs = drive_inputs();
     ok(fmi2::fmi2SetupExperiment(c, 0, 0.0, trial.time[FIRST], 0, 0.0));
     ok(fmi2::fmi2EnterInitializationMode(c));
     ok(fmi2::fmi2SetReal(c, inputs.as_ptr(), inputs.len(), trial.inputs[FIRST].as_ptr()));

@@ -653,17 +653,24 @@ mod tests {
         }
     }
 
+    /// An initialised contact-mode engine with friction law `law`, the heel 1 cm into the floor
+    /// and sliding forward at 5 cm/s; and the value reference of the heel's height.
+    fn sliding_heel(law: i32) -> (Engine, u32) {
+        let mut e = Engine::new(Fmu::Contact);
+        e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
+        e.setup_experiment(0.0, None).unwrap();
+        e.exit_initialization().unwrap();
+        let y = vr("hindfoot.position.y");
+        e.set_reals(&[y, vr("toes.position.y"), vr("hindfoot.velocity.x")], &[-0.01, 0.0, 0.05]).unwrap();
+        (e, y)
+    }
+
     /// The reused partials follow every change: a tunable parameter, inputs moved by a step
     /// along their slopes, and the friction state of the stateful law.
     #[test]
     fn reused_partials_follow_parameters_steps_and_state() {
         for law in [3, 4] {
-            let mut e = Engine::new(Fmu::Contact);
-            e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
-            e.setup_experiment(0.0, None).unwrap();
-            e.exit_initialization().unwrap();
-            let (y, vx) = (vr("hindfoot.position.y"), vr("hindfoot.velocity.x"));
-            e.set_reals(&[y, vr("toes.position.y"), vx], &[-0.01, 0.0, 0.05]).unwrap();
+            let (mut e, y) = sliding_heel(law);
             let column = |e: &mut Engine| {
                 let unknowns = [vr("hindfoot.force.x"), vr("hindfoot.force.y"), vr("grf.cop.x")];
                 let mut d = [0.0; 3];
@@ -710,12 +717,7 @@ mod tests {
         let with_other: Vec<u32> = wrenches.iter().copied().chain([vr("grf.cop.x")]).collect();
         let knowns = &inputs().vrs[..CONTACT_INPUTS];
         for law in [3, 4] {
-            let mut e = Engine::new(Fmu::Contact);
-            e.set_integers(&[vr("contact.friction_law")], &[law]).unwrap();
-            e.setup_experiment(0.0, None).unwrap();
-            e.exit_initialization().unwrap();
-            let (y, vx) = (vr("hindfoot.position.y"), vr("hindfoot.velocity.x"));
-            e.set_reals(&[y, vr("toes.position.y"), vx], &[-0.01, 0.0, 0.05]).unwrap();
+            let (mut e, y) = sliding_heel(law);
             let compare = |e: &mut Engine, stepped: bool| {
                 for (j, &known) in knowns.iter().enumerate() {
                     let paired = [known, knowns[(j + 13) % CONTACT_INPUTS]];
@@ -741,7 +743,7 @@ mod tests {
             e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
             e.do_step(0.0, 0.001).unwrap();
             compare(&mut e, true);
-            e.set_reals(&[vx], &[0.04]).unwrap();
+            e.set_reals(&[vr("hindfoot.velocity.x")], &[0.04]).unwrap();
             compare(&mut e, true);
         }
     }
