@@ -312,12 +312,14 @@ pub fn output_depends_on_input(output: Key, input: Key) -> bool {
             _ => false,
         },
         Key::Dynamics(_) => drive,
+        // Where a sphere is, not how it moves.
+        Key::SpherePenetration(_) | Key::SphereInContact(_) => pose_input(input) || matches!(input, Key::Position(..) | Key::Orientation(..)),
         _ => drive || input_segment(input).is_some(),
     }
 }
 
-/// Whether `input` is one of the dynamics mode's pose inputs (knee position, shank orientation,
-/// ankle angle): what the chain's pose follows.
+/// Whether `input` is one of FootDynamics' pose inputs (knee position, shank orientation, ankle
+/// angle): what the chain's pose follows.
 fn pose_input(input: Key) -> bool {
     matches!(input, Key::Dynamics(DynamicsKey::KneePosition(_) | DynamicsKey::ShankOrientation(_) | DynamicsKey::AnkleAngle))
 }
