@@ -153,8 +153,8 @@ fn check(c: &Configuration, trial: &Trial) -> Agreement {
         e.set_reals(&drive, &x).unwrap();
         let base = outputs_at(&mut e, &outputs);
         for &input in &contact_inputs {
-            e.directional_derivative(&outputs, &[input], &[1.0], &mut column).unwrap();
-            assert!(column.iter().all(|&d| d == 0.0), "{}: d / d {} is not 0 in the dynamics mode", c.name, name(input));
+            let refused = e.directional_derivative(&outputs, &[input], &[1.0], &mut column).unwrap_err();
+            assert!(refused.message.contains("not a variable of FootDynamics"), "{}: d / d {}: {}", c.name, name(input), refused.message);
         }
         for (j, &input) in drive.iter().enumerate() {
             e.directional_derivative(&outputs, &[input], &[1.0], &mut column).unwrap();

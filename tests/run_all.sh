@@ -42,7 +42,7 @@ fi
 export FMPY_PYTHON="$ROOT/.venv/bin/python"
 export FMU_BUILD_REQUIRE_FMPY=1
 
-# --- Windows binary: what it needs, said by name when missing ---------------------------------
+# --- Windows binary and fmi-sim: what they need, said by name when missing ---------------------
 WINDOWS_TARGET=x86_64-pc-windows-gnu
 WINE="${FOOTCONTACT_WINE:-wine}"
 missing=()
@@ -51,8 +51,11 @@ if command -v rustup >/dev/null 2>&1 && ! rustup target list --installed | grep 
 fi
 command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing+=("MinGW-w64's linker x86_64-w64-mingw32-gcc (apt-get install gcc-mingw-w64-x86-64)")
 command -v "$WINE" >/dev/null 2>&1 || missing+=("Wine, $WINE (apt-get install wine wine64)")
+# fmi-sim: a Rust FMI host, the third the FMUs are run in (tests/python/test_fmi_sim.py).
+command -v fmi-sim >/dev/null 2>&1 || missing+=("fmi-sim (apt-get install libclang-dev; cargo install --locked fmi-sim --version 0.7.0)")
+export FOOTCONTACT_REQUIRE_FMI_SIM=1
 if [ ${#missing[@]} -gt 0 ]; then
-  printf 'missing for the Windows binary of the FMU and its tests (.ci/run installs them):\n' >&2
+  printf 'missing for the Windows binary of the FMU and its tests, or fmi-sim (.ci/run installs them):\n' >&2
   printf '  - %s\n' "${missing[@]}" >&2
   exit 1
 fi

@@ -22,6 +22,8 @@
 //! current point, from the committed contact state; zero where nothing moves and for the
 //! step-averaged outputs (constant between communication points).
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use model_description::{Key, Segment, Variability};
 use serde::{Deserialize, Serialize};
 
@@ -66,9 +68,11 @@ pub struct ContactStage {
     result: ContactResult,
     /// `result` is that of the current inputs and parameters.
     pub(super) fresh: bool,
-    /// Counts the evaluations of `result` for new inputs or parameters (what the directional
-    /// derivatives' cache is keyed on).
-    pub(super) evaluations: u64,
+    /// Names `result` (what the directional derivatives' partials are keyed on): a new number
+    /// whenever it is computed for new inputs, parameters or contact state, by an evaluation or
+    /// a step; unique in the process, so that no other instance's or restored stage's result
+    /// shares it (0: none yet).
+    pub(super) result_id: u64,
     pub(super) coupling_history: Option<CouplingHistory>,
     mobility: MobilityCache,
     /// The spheres that touched down or lifted off during the last step.
@@ -120,14 +124,23 @@ impl ContactStage {
     /// The contact result for the current inputs and parameters (from the committed state).
     pub fn outputs(&mut self, point: InputPoint) -> Result<&ContactResult, EngineError> {
         if !self.fresh {
-            self.evaluations += 1;
-            self.model(point.store)?;
-            let model = self.model.as_ref().expect("built above");
-            trial(model, &self.state, point, 0.0, &mut self.result)?;
-            point.check_finite(&self.result)?;
-            self.fresh = true;
+            self.evaluate(point)?;
         }
         Ok(&self.result)
+    }
+
+    /// `result` for the current inputs and parameters. Not inlined: every output read checks
+    /// that the result is current, and only the first after a change computes it.
+    #[inline(never)]
+    fn evaluate(&mut self, point: InputPoint) -> Result<(), EngineError> {
+        self.result_id = 0;
+        self.model(point.store)?;
+        let model = self.model.as_ref().expect("built above");
+        trial(model, &self.state, point, 0.0, &mut self.result)?;
+        point.check_finite(&self.result)?;
+        self.fresh = true;
+        self.result_id = next_result_id();
+        Ok(())
     }
 
     /// The step from `current` by `step`: commits the contact state at its end and `result`, its
@@ -147,6 +160,7 @@ impl ContactStage {
         self.state = state;
         self.coupling_history = Some(CouplingHistory::new(&start, step, segment_wrenches(&mean), other));
         self.fresh = true;
+        self.result_id = next_result_id();
         Ok(StepDone { mean, warning })
     }
 
@@ -179,6 +193,12 @@ impl ContactStage {
         values.copy_from_slice(&derivatives);
         Ok(())
     }
+}
+
+/// A result identity no other result in the process has had.
+fn next_result_id() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 /// Whether the state or the inputs change within a step (then it is sub-stepped).

@@ -30,7 +30,7 @@ use nalgebra::{Matrix3, SMatrix};
 use model_description::{variables, Causality, DynamicsKey, Key, Segment, VariableType};
 
 use crate::contact::jacobian::{FootJacobian, Row12};
-use crate::contact::{ContactState, FootKinematics};
+use crate::contact::FootKinematics;
 use crate::dynamics::derivatives::DriveRow;
 use crate::dynamics::{OutputPartials, PartialsPoint, DRIVE_COORDINATES};
 
@@ -40,26 +40,25 @@ use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
 use super::mode::Mode;
 use super::outputs::is_step_mean;
 use super::variables::variable;
-use super::EngineError;
+use super::{EngineError, VariableStore};
 
 /// Inputs of the contact mode: 13 per segment.
 const CONTACT_INPUTS: usize = 26;
 
-/// The contact partials and the point they hold for: the evaluation of the result (a new one
-/// for every change of inputs or parameters through the setters), the inputs (a step moves them
-/// along their slopes without one) and, for the stateful law, the contact state.
+/// The contact partials and the result they hold for (the contact stage names each result it
+/// computes: new inputs, parameters or contact state, or a step, give a new one).
 #[derive(Debug, Clone)]
 pub struct JacobianCache {
-    evaluation: u64,
-    /// The bits of the 26 inputs (bits: a cheap and exact test that the point is the same).
-    inputs: [u64; CONTACT_INPUTS],
-    state: Option<ContactState>,
+    result_id: u64,
     jacobian: FootJacobian,
     /// ∂δθ/∂(w, x, y, z) of each segment's raw orientation input.
     quaternion: [SMatrix<f64, 3, 4>; 2],
     /// The segment wrenches' partials (what coupling masters read most) by raw input (a master
     /// reads a column per call): of hindfoot force x, y, z, moment x, y, z, then the toes'.
     wrenches: [[f64; 12]; CONTACT_INPUTS],
+    /// Σ|entry| of each of `wrenches`' columns (not finite where an entry is not): a column
+    /// times a seed overflows nowhere if this times the seed's magnitude is finite.
+    bounds: [f64; CONTACT_INPUTS],
     /// `jacobian` holds this point's partials of every output (computed when first asked for:
     /// the wrenches alone come from the cheaper segment Jacobians).
     full: bool,
@@ -82,14 +81,17 @@ struct WrenchRequest {
     stepped: bool,
     /// The row of each unknown; past the rows (derivative 0) for a step mean after the first step.
     rows: [usize; MOST_WRENCHES],
+    /// The first row where the rows are consecutive (the unknowns in the table's order, as a
+    /// master asks for a segment's or both segments' wrenches): then a column is one slice.
+    consecutive_from: Option<usize>,
 }
 
 impl WrenchRequest {
-    const EMPTY: WrenchRequest = WrenchRequest { unknowns: [0; MOST_WRENCHES], count: 0, stepped: false, rows: [0; MOST_WRENCHES] };
+    const EMPTY: WrenchRequest = WrenchRequest { unknowns: [0; MOST_WRENCHES], count: 0, stepped: false, rows: [0; MOST_WRENCHES], consecutive_from: None };
 
     /// Decodes `unknowns` (unless they are the last ones): false where one is not a segment
-    /// wrench or there are too many.
-    fn decode(&mut self, unknowns: &[u32], stepped: bool) -> bool {
+    /// wrench the instance's FMU declares (`declared`), or there are too many.
+    fn decode(&mut self, unknowns: &[u32], stepped: bool, declared: &[bool]) -> bool {
         if self.count == unknowns.len() && self.stepped == stepped && self.unknowns[..self.count] == *unknowns {
             return true;
         }
@@ -99,6 +101,9 @@ impl WrenchRequest {
         }
         let table = unknowns_table();
         for (k, &vr) in unknowns.iter().enumerate() {
+            if declared.get(vr as usize) != Some(&true) {
+                return false;
+            }
             self.rows[k] = match table.get(vr as usize) {
                 Some(Unknown::Wrench { mean: true, .. }) if stepped => usize::MAX,
                 Some(&Unknown::Wrench { row, .. }) => row,
@@ -107,6 +112,8 @@ impl WrenchRequest {
             self.unknowns[k] = vr;
         }
         (self.count, self.stepped) = (unknowns.len(), stepped);
+        let rows = self.rows();
+        self.consecutive_from = rows.first().copied().filter(|&first| rows.iter().enumerate().all(|(k, &row)| row == first + k && row < 12));
         true
     }
 
@@ -158,7 +165,10 @@ fn unknowns_table() -> &'static [Unknown] {
 }
 
 /// The checks of a request with their messages (taken only when the table lookups refuse it).
-fn check_request(unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &[f64]) -> Result<(), EngineError> {
+fn check_request(store: &VariableStore, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &[f64]) -> Result<(), EngineError> {
+    for &vr in unknowns.iter().chain(knowns) {
+        store.declared(vr)?;
+    }
     if knowns.len() != seed.len() || unknowns.len() != values.len() {
         return Err(EngineError::new(format!(
             "{} knowns with {} seed values, {} unknowns with {} result values",
@@ -187,22 +197,6 @@ fn check_request(unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &[f64])
         }
     }
     Ok(())
-}
-
-/// The first value reference of the 26 contact inputs where they are consecutive (then the
-/// test that the point is unchanged reads one slice of the store).
-fn contact_inputs_from() -> Option<u32> {
-    static FIRST: OnceLock<Option<u32>> = OnceLock::new();
-    *FIRST.get_or_init(|| {
-        let vrs = &inputs().vrs[..CONTACT_INPUTS];
-        vrs.iter().enumerate().all(|(i, &vr)| vr == vrs[0] + i as u32).then_some(vrs[0])
-    })
-}
-
-/// Whether any of `values` differs from `bits` in any bit (one comparison of the two arrays'
-/// bytes).
-fn bits_differ(values: &[f64; CONTACT_INPUTS], bits: &[u64; CONTACT_INPUTS]) -> bool {
-    values.map(f64::to_bits) != *bits
 }
 
 /// The instantaneous output a step-averaged one reads before the first step.
@@ -357,6 +351,15 @@ pub struct Subject<'a> {
     pub stepped: bool,
 }
 
+impl Subject<'_> {
+    /// Which value references the instance's FMU declares (the others' are refused): checked
+    /// here rather than in the fmi2 layer, so that a request answered from the kept partials
+    /// checks only what changed since the last.
+    fn declared(&self) -> &'static [bool] {
+        self.point.store.declared_mask()
+    }
+}
+
 impl Directional {
     /// Δunknowns = (∂unknowns/∂knowns) · Δknowns at the current point: `unknowns` Real outputs,
     /// `knowns` inputs, `seed` the Δknowns; fills `values` (the Δunknowns). Refused (nothing
@@ -365,17 +368,26 @@ impl Directional {
         if let Some(outcome) = self.wrench_derivatives_from_cache(&mut subject, unknowns, knowns, seed, values) {
             return outcome;
         }
+        self.general_derivative(subject, unknowns, knowns, seed, values)
+    }
+
+    /// [`Directional::derivative`] for any request. Not inlined: its frame (the dynamics
+    /// partials, the per-output rows) is tens of KB, which every call of the short path would
+    /// otherwise pay to set up.
+    #[inline(never)]
+    fn general_derivative(&mut self, subject: Subject, unknowns: &[u32], knowns: &[u32], seed: &[f64], values: &mut [f64]) -> Result<(), EngineError> {
         // Checked through the per-value-reference tables first: a master reading the Jacobian
         // column by column calls this once per input, and the variable table's lookups cost as
         // much as answering a column from the cached partials. The messages come from the
         // slower checks, only on a refusal.
-        let table = unknowns_table();
+        let (table, declared) = (unknowns_table(), subject.declared());
+        let is_declared = |vr: u32| declared.get(vr as usize) == Some(&true);
         let valid = knowns.len() == seed.len()
             && unknowns.len() == values.len()
-            && unknowns.iter().all(|&vr| table.get(vr as usize).is_some_and(|u| *u != Unknown::Refused))
-            && knowns.iter().zip(seed).all(|(&vr, dv)| input_index(vr).is_some() && dv.is_finite());
+            && unknowns.iter().all(|&vr| is_declared(vr) && table.get(vr as usize).is_some_and(|u| *u != Unknown::Refused))
+            && knowns.iter().zip(seed).all(|(&vr, dv)| is_declared(vr) && input_index(vr).is_some() && dv.is_finite());
         if !valid {
-            check_request(unknowns, knowns, seed, values)?;
+            check_request(subject.point.store, unknowns, knowns, seed, values)?;
         }
         let (mut known_inputs, mut derivatives) = std::mem::take(&mut self.scratch);
         known_inputs.clear();
@@ -436,36 +448,50 @@ impl Directional {
             return None;
         }
         // The seed on the contact inputs, by input index (the other inputs move no contact output).
+        let declared = subject.declared();
         let mut columns = [(0, 0.0); MOST_KNOWNS];
         let mut count = 0;
         for (&vr, &dv) in knowns.iter().zip(seed) {
-            let i = input_index(vr).filter(|_| dv.is_finite())?;
+            let i = input_index(vr).filter(|_| dv.is_finite() && declared.get(vr as usize) == Some(&true))?;
             if i < CONTACT_INPUTS {
                 columns[count] = (i, dv);
                 count += 1;
             }
         }
         let columns = &columns[..count];
-        if !self.cache.as_deref_mut()?.request.decode(unknowns, subject.stepped) {
+        if !self.cache.as_deref_mut()?.request.decode(unknowns, subject.stepped, declared) {
             return None;
         }
         let point = subject.point;
-        if let Err(e) = subject.mode.outputs(point) {
-            return Some(Err(e));
-        }
-        let Mode::Contact(contact) = &*subject.mode else { return None };
-        // At a new point the segment Jacobians are computed here (the general path would too).
-        if !self.cache.as_deref().is_some_and(|c| partials_hold(c, contact, point)) {
+        let Mode::Contact(contact) = &mut *subject.mode else { return None };
+        // At a new point the outputs are evaluated (no derivative where they are undefined) and
+        // the segment Jacobians computed here (the general path would do both too).
+        if !self.cache.as_deref().is_some_and(|c| partials_hold(c, contact)) {
+            if let Err(e) = contact.outputs(point) {
+                return Some(Err(e));
+            }
             if let Err(e) = self.contact_jacobian(contact, point, false) {
                 return Some(Err(e));
             }
         }
         let cache = self.cache.as_deref()?;
-        let mut out = [0.0; MOST_WRENCHES];
-        let mut finite = true;
         let rows = cache.request.rows();
+        if let (&[(i, dv)], Some(first)) = (columns, cache.request.consecutive_from) {
+            // One known (a column) and the unknowns in the table's order: the sum of one product
+            // is that product, bit for bit; written in place where none can overflow.
+            if (cache.bounds[i] * dv.abs()).is_finite() {
+                for (v, w) in values.iter_mut().zip(&cache.wrenches[i][first..]) {
+                    *v = w * dv;
+                }
+                return Some(Ok(()));
+            }
+        }
+        // Written to the host's array only once every derivative is finite (a refused call
+        // writes nothing).
+        let mut out = [0.0; MOST_WRENCHES];
+        let out = &mut out[..rows.len()];
+        let mut finite = true;
         if let &[(i, dv)] = columns {
-            // One known (a column): the sum of one product is that product, bit for bit.
             let column = &cache.wrenches[i];
             for (d, &row) in out.iter_mut().zip(rows) {
                 *d = column.get(row).map_or(0.0, |w| w * dv);
@@ -480,7 +506,6 @@ impl Directional {
         if !finite {
             return None;
         }
-        let out = &out[..unknowns.len()];
         values.copy_from_slice(out);
         Some(Ok(()))
     }
@@ -492,39 +517,34 @@ impl Directional {
     fn contact_jacobian(&mut self, contact: &ContactStage, point: InputPoint, full: bool) -> Result<&JacobianCache, EngineError> {
         let model = contact.built_model();
         let vrs = &inputs().vrs;
-        let stateful = model.friction_law.is_stateful();
-        let fresh = self.cache.as_deref().is_some_and(|c| partials_hold(c, contact, point));
+        let fresh = self.cache.as_deref().is_some_and(|c| partials_hold(c, contact));
         if fresh && (!full || self.cache.as_ref().is_some_and(|c| c.full)) {
             return Ok(self.cache.as_ref().expect("fresh"));
         }
         let raw: [f64; CONTACT_INPUTS] = std::array::from_fn(|i| point.store.real_at(vrs[i]));
-        let bits = raw.map(f64::to_bits);
-        let state = stateful.then_some(contact.state);
+        let state = model.friction_law.is_stateful().then_some(&contact.state);
         let kinematics: FootKinematics = point.kinematics_at(0.0)?;
-        let evaluation = contact.evaluations;
+        let result_id = contact.result_id;
         // Reused in place: the partials of 16 spheres are ~25 KB.
         let cache = self.cache.get_or_insert_with(|| {
             Box::new(JacobianCache {
-                evaluation,
-                inputs: bits,
-                state,
+                result_id,
                 jacobian: FootJacobian::default(),
                 quaternion: [SMatrix::zeros(); 2],
                 wrenches: [[0.0; 12]; CONTACT_INPUTS],
+                bounds: [0.0; CONTACT_INPUTS],
                 full: false,
                 request: WrenchRequest::EMPTY,
             })
         });
         if !fresh {
-            cache.evaluation = evaluation;
-            cache.inputs = bits;
-            cache.state = state;
+            cache.result_id = result_id;
             cache.full = false;
             cache.quaternion = [0, 13].map(|o| quaternion_map([raw[o + 3], raw[o + 4], raw[o + 5], raw[o + 6]]));
             // Over the raw inputs ([`JacobianCache::entry`]'s arithmetic for all 26 at once, zero
             // for the other segment's inputs): this runs for the 12 rows at every new point.
             for (k, segment) in Segment::ALL.into_iter().enumerate() {
-                let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state.as_ref());
+                let (_, block) = model.segment_wrench_jacobian(segment, kinematics.segment(segment), state);
                 let g = &cache.quaternion[k];
                 for other in &mut cache.wrenches[13 * (1 - k)..13 * (2 - k)] {
                     other[6 * k..6 * k + 6].fill(0.0);
@@ -543,9 +563,19 @@ impl Directional {
                     }
                 }
             }
+            for (bound, column) in cache.bounds.iter_mut().zip(&cache.wrenches) {
+                // Four partial sums, which the compiler keeps in one vector register.
+                let mut lanes = [0.0; 4];
+                for chunk in column.chunks_exact(4) {
+                    for (lane, w) in lanes.iter_mut().zip(chunk) {
+                        *lane += w.abs();
+                    }
+                }
+                *bound = lanes.iter().sum();
+            }
         }
         if full && !cache.full {
-            model.foot_jacobian_into(&kinematics, state.as_ref(), &mut cache.jacobian);
+            model.foot_jacobian_into(&kinematics, state, &mut cache.jacobian);
             cache.full = true;
         }
         Ok(cache)
@@ -596,21 +626,15 @@ impl Directional {
     }
 }
 
-/// Whether `cache` holds the partials of the current point: the same evaluation, inputs
-/// and (stateful law) contact state.
-fn partials_hold(cache: &JacobianCache, contact: &ContactStage, point: InputPoint) -> bool {
-    let stateful = contact.built_model().friction_law.is_stateful();
-    let moved = match contact_inputs_from() {
-        Some(first) => bits_differ(point.store.reals_from(first, CONTACT_INPUTS).try_into().expect("26 inputs"), &cache.inputs),
-        None => bits_differ(&std::array::from_fn(|i| point.store.real_at(inputs().vrs[i])), &cache.inputs),
-    };
-    cache.evaluation == contact.evaluations && !moved && cache.state.as_ref() == stateful.then_some(&contact.state)
+/// Whether `cache` holds the partials of the contact stage's current result.
+fn partials_hold(cache: &JacobianCache, contact: &ContactStage) -> bool {
+    contact.fresh && cache.result_id == contact.result_id
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use model_description::{output_depends_on_input, variables, Fmu};
+    use model_description::{output_depends_on_input, variables_of, Fmu};
     use crate::engine::{saved_state, Engine};
 
     fn vr(name: &str) -> u32 {
@@ -631,10 +655,11 @@ mod tests {
                 e.set_reals(&[vr("knee.position.x")], &[0.2 * 0.002 * k as f64]).unwrap();
                 e.do_step(0.002 * k as f64, 0.002).unwrap();
             }
-            let outputs: Vec<_> = variables().iter().filter(|v| v.causality == Causality::Output && v.var_type == VariableType::Real).collect();
+            let declared = variables_of(Fmu::Dynamics);
+            let outputs: Vec<_> = declared.iter().filter(|v| v.causality == Causality::Output && v.var_type == VariableType::Real).collect();
             let unknowns: Vec<u32> = outputs.iter().map(|v| v.value_reference).collect();
             let mut column = vec![0.0; unknowns.len()];
-            for input in variables().iter().filter(|v| v.causality == Causality::Input) {
+            for input in declared.iter().filter(|v| v.causality == Causality::Input) {
                 e.directional_derivative(&unknowns, &[input.value_reference], &[1.0], &mut column).unwrap();
                 for (o, d) in outputs.iter().zip(&column) {
                     if !output_depends_on_input(o.key, input.key) {

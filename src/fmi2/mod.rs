@@ -509,8 +509,7 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
     guarded(c, "fmi2GetDirectionalDerivative", GETTABLE, |comp| {
         let unknowns = input_slice(unknown, n_unknown, "vUnknown_ref")?;
         let knowns = input_slice(known, n_known, "vKnown_ref")?;
-        declared(comp, unknowns)?;
-        declared(comp, knowns)?;
+        // The engine refuses what the instance's FMU does not declare (it keeps what it checked).
         let seed = input_slice(dv_known, n_known, "dvKnown")?;
         let values = output_slice(dv_unknown, n_unknown, "dvUnknown")?;
         comp.engine.directional_derivative(unknowns, knowns, seed, values).map_err(|e| e.message)?;
