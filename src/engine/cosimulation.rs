@@ -13,7 +13,7 @@ use crate::contact::{ContactModel, ContactResult, ContactState, FootKinematics};
 
 use super::contact_mode::ContactEvent;
 use super::directional::{Directional, Subject};
-use super::inputs::{input_index, inputs, InputPoint, INPUT_COUNT};
+use super::inputs::{acceptable_input, input_index, inputs, InputPoint, INPUT_COUNT};
 use super::mode::{Mode, ModeSnapshot};
 use super::model_builder::contact_model;
 use super::outputs::{is_step_mean, output_boolean, output_integer, output_real, Wrenches};
@@ -264,11 +264,10 @@ impl Engine {
     }
 
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), EngineError> {
-        // Inputs are set every step: check and store them without the batch bookkeeping.
-        if vrs.len() == values.len() && vrs.iter().all(|&vr| input_index(vr).is_some()) {
-            for (&vr, &value) in vrs.iter().zip(values) {
-                self.store.check_real(vr, value, self.phase)?;
-            }
+        // Inputs are set every step: checked against their ranges in one pass (inputs are
+        // settable in every phase) and stored without the batch bookkeeping. Anything else, or a
+        // refused value, goes through the batch, whose checks say why.
+        if vrs.len() == values.len() && vrs.iter().zip(values).all(|(&vr, &value)| acceptable_input(vr, value).is_some()) {
             for (&vr, &value) in vrs.iter().zip(values) {
                 self.store.put_real(vr, value);
                 self.hold(vr);

@@ -22,6 +22,8 @@ pub const INPUT_COUNT: usize = 41;
 pub(super) struct Inputs {
     pub(super) vrs: [u32; INPUT_COUNT],
     index_of: Vec<Option<usize>>,
+    /// Each input's declared range (±∞ where it has none).
+    ranges: [(f64, f64); INPUT_COUNT],
 }
 
 pub(super) fn inputs() -> &'static Inputs {
@@ -39,12 +41,25 @@ pub(super) fn inputs() -> &'static Inputs {
         for (i, &vr) in vrs.iter().enumerate() {
             index_of[vr as usize] = Some(i);
         }
-        Inputs { vrs, index_of }
+        let ranges = vrs.map(|vr| {
+            let v = &model_description::variables()[vr as usize];
+            (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY))
+        });
+        Inputs { vrs, index_of, ranges }
     })
 }
 
 pub(super) fn input_index(vr: u32) -> Option<usize> {
     inputs().index_of.get(vr as usize).copied().flatten()
+}
+
+/// The input index of `vr` if it is an input and `value` a finite number within its range
+/// (what setting an input checks; [`VariableStore::check_real`] says why where it is not).
+pub(super) fn acceptable_input(vr: u32, value: f64) -> Option<usize> {
+    let inputs = inputs();
+    let i = inputs.index_of.get(vr as usize).copied().flatten()?;
+    let (min, max) = inputs.ranges[i];
+    (value.is_finite() && value >= min && value <= max).then_some(i)
 }
 
 /// Segment kinematics from the raw input components; the quaternion is normalised here.
