@@ -691,7 +691,8 @@ mod tests {
     }
 
     /// The reused partials follow every change: a tunable parameter, inputs moved by a step
-    /// along their slopes, and the friction state of the stateful law.
+    /// along their slopes, and the friction state of the stateful law; a refused change leaves
+    /// them as they were.
     #[test]
     fn reused_partials_follow_parameters_steps_and_state() {
         for law in [3, 4] {
@@ -715,6 +716,9 @@ mod tests {
                 d
             };
             let first = column(&mut e);
+            // A refused change changes nothing, the kept partials included.
+            e.set_reals(&[y, vr("floor.height")], &[0.5, f64::NAN]).unwrap_err();
+            assert_eq!(column(&mut e), first);
             e.set_reals(&[vr("floor.height")], &[0.003]).unwrap();
             assert_ne!(column(&mut e), first);
             e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
@@ -761,15 +765,36 @@ mod tests {
                     }
                 }
             };
+            // The 12 instantaneous wrenches in the table's order: a column is one slice of the
+            // kept partials, written in place.
+            let in_order: Vec<u32> = wrenches.chunks(12).flat_map(|segment| segment[..6].to_vec()).collect();
+            let in_order_with_other: Vec<u32> = in_order.iter().copied().chain([vr("grf.cop.x")]).collect();
+            let consecutive = |e: &mut Engine| {
+                for &known in knowns {
+                    let mut short = [f64::NAN; 12];
+                    e.directional_derivative(&in_order, &[known], &[-3.0], &mut short).unwrap();
+                    assert_eq!(e.directional().cache.as_ref().and_then(|c| c.request.consecutive_from), Some(0));
+                    let mut general = [f64::NAN; 13];
+                    e.directional_derivative(&in_order_with_other, &[known], &[-3.0], &mut general).unwrap();
+                    assert_eq!(short[..], general[..12], "law {law}, known {known}");
+                }
+                // A seed that overflows a product is refused, naming the output, and writes nothing.
+                let mut kept = [7.0; 12];
+                let refused = e.directional_derivative(&in_order, &[y], &[f64::MAX], &mut kept).unwrap_err();
+                assert!(refused.message.contains("overflows"), "{}", refused.message);
+                assert_eq!(kept, [7.0; 12]);
+            };
             // The first request computes the partials; the rest read them.
             let mut column = [0.0; 1];
             e.directional_derivative(&[vr("grf.force.y")], &[y], &[1.0], &mut column).unwrap();
+            consecutive(&mut e);
             compare(&mut e, false);
             e.set_input_derivatives(&[y], &[1], &[0.5]).unwrap();
             e.do_step(0.0, 0.001).unwrap();
             compare(&mut e, true);
             e.set_reals(&[vr("hindfoot.velocity.x")], &[0.04]).unwrap();
             compare(&mut e, true);
+            consecutive(&mut e);
         }
     }
 
