@@ -129,6 +129,11 @@ impl ContactStage {
         Ok(&self.result)
     }
 
+    /// The contact result, if it is that of the current inputs and parameters.
+    pub fn current_result(&self) -> Option<&ContactResult> {
+        self.fresh.then_some(&self.result)
+    }
+
     /// `result` for the current inputs and parameters. Not inlined: every output read checks
     /// that the result is current, and only the first after a change computes it.
     #[inline(never)]

@@ -135,6 +135,15 @@ impl Mode {
         }
     }
 
+    /// The contact result if it is that of the current inputs and parameters (what reading an
+    /// output needs, without the evaluation's call).
+    pub fn current_result(&self) -> Option<&ContactResult> {
+        match self {
+            Mode::Contact(c) => c.current_result(),
+            Mode::Dynamics(d) => d.fresh.then(|| d.current_outputs()).map(|o| &o.contact),
+        }
+    }
+
     /// A dynamics-mode output of the last computed outputs (0 in the contact mode).
     pub fn dynamics_output(&self, key: DynamicsKey) -> f64 {
         match self {
