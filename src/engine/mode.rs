@@ -140,7 +140,7 @@ impl Mode {
     pub fn current_result(&self) -> Option<&ContactResult> {
         match self {
             Mode::Contact(c) => c.current_result(),
-            Mode::Dynamics(d) => d.fresh.then(|| d.current_outputs()).map(|o| &o.contact),
+            Mode::Dynamics(d) => d.current_result(),
         }
     }
 
