@@ -204,9 +204,9 @@ def cross_corrected_wrench(means, rates, mobility, previous) -> np.ndarray:
     `previous` = (F_prev, M_prev), or None at the first step (then F = M)."""
     if previous is None:
         return means
-    own = np.zeros_like(mobility)
-    for i in range(len(fo.SIDES)):
-        own[12 * i:12 * i + 12, 12 * i:12 * i + 12] = mobility[12 * i:12 * i + 12, 12 * i:12 * i + 12]
+    from scipy.linalg import block_diag
+
+    own = block_diag(*(mobility[12 * i:12 * i + 12, 12 * i:12 * i + 12] for i in range(len(fo.SIDES))))
     cross = mobility - own
     response = np.linalg.solve(np.eye(24) - rates @ own, rates)
     held_prev, means_prev = previous

@@ -122,16 +122,13 @@ impl ContactStage {
     }
 
     /// The contact result for the current inputs and parameters (from the committed state).
+    /// Always inlined: see [`Mode::outputs`](super::mode::Mode::outputs).
+    #[inline(always)]
     pub fn outputs(&mut self, point: InputPoint) -> Result<&ContactResult, EngineError> {
         if !self.fresh {
             self.evaluate(point)?;
         }
         Ok(&self.result)
-    }
-
-    /// The contact result, if it is that of the current inputs and parameters.
-    pub fn current_result(&self) -> Option<&ContactResult> {
-        self.fresh.then_some(&self.result)
     }
 
     /// `result` for the current inputs and parameters. Not inlined: every output read checks

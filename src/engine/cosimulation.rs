@@ -446,10 +446,6 @@ impl Engine {
 
     /// The outputs for the current inputs and parameters (the mode's, from its committed state).
     pub fn result(&mut self) -> Result<&ContactResult, EngineError> {
-        // Every output read passes here: where the result is current, no call that could compute it.
-        if self.mode.current_result().is_some() {
-            return Ok(self.mode.current_result().expect("current"));
-        }
         self.mode.outputs(InputPoint { store: &self.store, slopes: &self.input_slopes })
     }
 

@@ -15,7 +15,7 @@ use model_description::{Axis, ChainBody, DynamicsKey, FormulationChoice, Inertia
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{ContactModel, ContactResult, SegmentKinematics, Vec3};
+use crate::contact::{ContactModel, SegmentKinematics, Vec3};
 use crate::dynamics::{DynamicsSnapshot, unit_quaternion, ChainGeometry, DriveSample, Extrapolated, FootDynamics, FootModel, FootOutputs, FootParameters, Formulation, IntegratorSettings, MtpJoint, SegmentInertia};
 
 use super::coupling::MobilityCache;
@@ -216,11 +216,6 @@ impl DynamicsStage {
             self.integrated = false;
         }
         Ok(self.current_outputs())
-    }
-
-    /// The contact result, if the outputs are those of the current inputs and parameters.
-    pub fn current_result(&self) -> Option<&ContactResult> {
-        self.outputs.as_ref().filter(|_| self.fresh).map(|o| &o.contact)
     }
 
     /// The outputs last computed (by [`DynamicsStage::outputs`] or a step).

@@ -127,20 +127,14 @@ impl Mode {
     }
 
     /// The outputs for the current inputs: the contact result (the dynamics mode's with the rest
-    /// of its outputs, [`Mode::dynamics_output`]).
+    /// of its outputs, [`Mode::dynamics_output`]). Always inlined (as the contact stage's): every
+    /// output read passes here, and only the first after a change computes them; a call per
+    /// read cost a quarter of `fmi2GetReal`.
+    #[inline(always)]
     pub fn outputs(&mut self, point: InputPoint) -> Result<&ContactResult, EngineError> {
         match self {
             Mode::Contact(c) => c.outputs(point),
             Mode::Dynamics(d) => Ok(&d.outputs(point)?.contact),
-        }
-    }
-
-    /// The contact result if it is that of the current inputs and parameters (what reading an
-    /// output needs, without the evaluation's call).
-    pub fn current_result(&self) -> Option<&ContactResult> {
-        match self {
-            Mode::Contact(c) => c.current_result(),
-            Mode::Dynamics(d) => d.current_result(),
         }
     }
 
